@@ -79,7 +79,11 @@ class WalkerParams:
         r, d = self.r, self.d
         ones = np.array([[1.0, 1.0], [1.0, 1.0]])
         diff = np.array([[1.0, -1.0], [-1.0, 1.0]])
-        return self.m_body * (r / 2) ** 2 * ones + self.J_body * (r / d) ** 2 * diff + self.J_w * np.eye(2)
+        return (
+            self.m_body * (r / 2) ** 2 * ones
+            + self.J_body * (r / d) ** 2 * diff
+            + self.J_w * np.eye(2)
+        )
 
     @property
     def J_eq(self) -> float:
@@ -89,7 +93,9 @@ class WalkerParams:
 
 def body_velocity(wheel_speed_left: float, wheel_speed_right: float, r: float, d: float):
     """(v, omega) from wheel speeds: v = r (a_r + a_l) / 2 [m/s], omega = r (a_r - a_l) / d [rad/s]."""
-    return r * (wheel_speed_right + wheel_speed_left) / 2.0, r * (wheel_speed_right - wheel_speed_left) / d
+    return r * (wheel_speed_right + wheel_speed_left) / 2.0, r * (
+        wheel_speed_right - wheel_speed_left
+    ) / d
 
 
 def wheel_speeds(v: float, omega: float, r: float, d: float):

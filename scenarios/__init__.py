@@ -1,1 +1,48 @@
-"""Named, runnable scenarios."""
+"""Named, runnable scenarios: ``scenarios.get(name)``, ``scenarios.names()``.
+
+Each entry is a small factory returning a frozen ``Scenario``; generic tests iterate the registry,
+so a scenario added here is tested for free.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from scenarios.paper import paper_cooperative, paper_cooperative_tight, paper_uncooperative
+from scenarios.scenario import PathSpec, Scenario, ScenarioError, to_dict, with_overrides
+
+DEFAULT = "paper-cooperative"
+
+_REGISTRY: dict[str, Callable[[], Scenario]] = {
+    "paper-cooperative": paper_cooperative,
+    "paper-cooperative-tight": paper_cooperative_tight,
+    "paper-uncooperative": paper_uncooperative,
+}
+
+
+def names() -> list[str]:
+    """Registered scenario names, in registration order."""
+    return list(_REGISTRY)
+
+
+def get(name: str) -> Scenario:
+    """A fresh copy of the named scenario; ScenarioError lists the names that exist."""
+    try:
+        factory = _REGISTRY[name]
+    except KeyError:
+        raise ScenarioError(
+            f"unknown scenario {name!r}; choose one of: {', '.join(names())}"
+        ) from None
+    return factory()
+
+
+__all__ = [
+    "DEFAULT",
+    "PathSpec",
+    "Scenario",
+    "ScenarioError",
+    "get",
+    "names",
+    "to_dict",
+    "with_overrides",
+]

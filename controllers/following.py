@@ -1,0 +1,189 @@
+"""Dynamic path-following law (paper eq. 7, after Soetanto, Lapierre and Pascoal, CDC 2003).
+
+Spec section 4. The law computes the wheel-torque inputs a fully actuated walker would need,
+u_f = tau_r + tau_l and u_n = tau_r - tau_l, to converge to the path, plus the Lyapunov function
+
+    V_d = 1/2 (k6 (p^2 + l^2) + k1 (theta~ - delta)^2 + k7 (omega - omega_d)^2 + k8 (v - v_d)^2).
+
+The brake guidance tracks only u_n; a cooperative person pushes with the same law and other gains.
+
+Decisions on the spec's [open] points (tested in ``tests/test_following.py``):
+- s' is not clipped: the Lyapunov proof holds everywhere, and the virtual target follows a walker
+  that backs up. The initial s is chosen by the caller (the scenarios use the projection of the
+  start pose).
+- theta~ - delta is not wrapped: theta~ is wrapped into (-pi, pi] and |delta| < k_delta <= pi, so
+  the difference stays in (-2 pi, 2 pi) and the law is smooth except where theta~ itself wraps
+  (walker pointing exactly backwards along the path).
+- omega_d' is differentiated analytically (spec chain) with the v' the caller supplies and a v''
+  the caller may supply (default 0). Curvature is piecewise constant, so c' = 0 inside pieces and
+  the impulse at joints is dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from controllers.path import Path
+from controllers.walker import WalkerParams
+
+
+@dataclass(frozen=True)
+class FollowingGains:
+    """Gains of eq. 7; all k_i > 0.
+
+    Attributes:
+        k1: weight of the heading error (theta~ - delta)^2 in V_d [1/rad^2, relative].
+        k2: virtual-target gain, s' = v cos(theta~) + k2 p [1/s].
+        k3: heading convergence rate [1/s].
+        k4: yaw-rate convergence rate [1/s].
+        k5: speed convergence rate [1/s].
+        k6: weight of the position error in V_d [1/m^2, relative to k1].
+        k7: weight of the yaw-rate error in V_d [s^2, relative to k1].
+        k8: weight of the speed error in V_d [s^2/m^2].
+        k_delta: largest approach angle, in [3 pi/8, pi] [rad].
+        v_d: desired forward speed [m/s].
+    """
+
+    k1: float = 1.0
+    k2: float = 1.0
+    k3: float = 1.5
+    k4: float = 4.0
+    k5: float = 1.0
+    k6: float = 1.0
+    k7: float = 1.0
+    k8: float = 1.0
+    k_delta: float = math.pi / 2
+    v_d: float = 0.6
+
+    def __post_init__(self) -> None:
+        for name in ("k1", "k2", "k3", "k4", "k5", "k6", "k7", "k8"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"gain {name} must be finite and > 0, got {value!r}")
+        if not (3 * math.pi / 8 - 1e-12 <= self.k_delta <= math.pi + 1e-12):
+            raise ValueError(
+                f"k_delta must lie in [3 pi/8, pi] = [1.178, 3.142], got {self.k_delta!r}"
+            )
+        if not math.isfinite(self.v_d):
+            raise ValueError(f"v_d must be finite, got {self.v_d!r}")
+
+
+class FollowingInputs(NamedTuple):
+    """Measured walker state for one evaluation of the law.
+
+    x, y [m] and theta [rad]: pose of the rear-axle mid-point; v [m/s], omega [rad/s]: body
+    velocities; v_dot [m/s^2]: forward acceleration, smoothed (None: the walker follows the law's
+    own u_f, v' = a_f u_f, as under full actuation); v_ddot [m/s^3]: usually 0.
+    """
+
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+    v_dot: float | None = None
+    v_ddot: float = 0.0
+
+
+class FollowingOutput(NamedTuple):
+    """Law outputs and diagnostics.
+
+    u_n, u_f [N m]: desired torque difference and sum (eq. 5); p, l [m], theta_tilde [rad]: Frenet
+    errors at the virtual target; delta [rad]: approach angle; omega_d [rad/s], omega_d_dot
+    [rad/s^2]; s_dot [m/s]: virtual-target speed; V_d: Lyapunov function (eq. 6).
+    """
+
+    u_n: float
+    u_f: float
+    p: float
+    l: float
+    theta_tilde: float
+    delta: float
+    omega_d: float
+    omega_d_dot: float
+    s_dot: float
+    V_d: float
+
+
+def _sinc(x: float) -> float:
+    """Unnormalised sinc, sin(x)/x, with its series near 0."""
+    if abs(x) < 1e-4:
+        return 1.0 - x * x / 6.0
+    return math.sin(x) / x
+
+
+def _sinc_prime(x: float) -> float:
+    """d/dx sinc(x) = (x cos x - sin x)/x^2, with its series near 0."""
+    if abs(x) < 1e-3:
+        return -x / 3.0 + x**3 / 30.0
+    return (x * math.cos(x) - math.sin(x)) / (x * x)
+
+
+def follow(
+    path: Path,
+    s: float,
+    inputs: FollowingInputs,
+    gains: FollowingGains,
+    walker: WalkerParams,
+) -> FollowingOutput:
+    """Evaluate eq. 7 at virtual target ``s`` [m]. Advance s by ``s_dot * dt`` outside.
+
+    Chain (spec section 4), with c' = 0 inside a piece and x = l v:
+        s'  = v cos th + k2 p,   p' = -s'(1 - c l) + v cos th,   l' = -c s' p + v sin th,
+        th' = omega - c s',   delta = -k_delta tanh(x),   delta' = -k_delta (1 - T^2) x',
+        S   = cos((th + delta)/2) sinc((th - delta)/2),
+        omega_d = c s' + delta' - (k6/k1) x S - k3 (th - delta),
+        u_f = (v_d' - k5 (v - v_d)) / a_f   (v_d constant),
+        u_n = (omega_d' - (k1/k7)(th - delta) - k4 (omega - omega_d)) / a_n.
+    """
+    g = gains
+    x_pos, y_pos, theta, v, omega, v_dot, v_ddot = inputs
+    p, l, th = path.frenet(x_pos, y_pos, theta, s)
+    c = path.curvature(s)
+
+    u_f = -g.k5 * (v - g.v_d) / walker.a_f
+    if v_dot is None:
+        v_dot = walker.a_f * u_f
+
+    cos_th, sin_th = math.cos(th), math.sin(th)
+    s_dot = v * cos_th + g.k2 * p
+    p_dot = -s_dot * (1.0 - c * l) + v * cos_th
+    l_dot = -c * s_dot * p + v * sin_th
+    th_dot = omega - c * s_dot
+
+    xv = l * v
+    xv_dot = l_dot * v + l * v_dot
+    tanh_x = math.tanh(xv)
+    sech2 = 1.0 - tanh_x * tanh_x
+    delta = -g.k_delta * tanh_x
+    delta_dot = -g.k_delta * sech2 * xv_dot
+
+    err = th - delta
+    half_sum, half_diff = 0.5 * (th + delta), 0.5 * err
+    sinc_h = _sinc(half_diff)
+    S = math.cos(half_sum) * sinc_h
+    S_dot = -math.sin(half_sum) * 0.5 * (th_dot + delta_dot) * sinc_h + math.cos(
+        half_sum
+    ) * _sinc_prime(half_diff) * 0.5 * (th_dot - delta_dot)
+
+    k61 = g.k6 / g.k1
+    omega_d = c * s_dot + delta_dot - k61 * xv * S - g.k3 * err
+
+    s_ddot = v_dot * cos_th - v * sin_th * th_dot + g.k2 * p_dot
+    l_ddot = -c * s_ddot * p - c * s_dot * p_dot + v_dot * sin_th + v * cos_th * th_dot
+    xv_ddot = l_ddot * v + 2.0 * l_dot * v_dot + l * v_ddot
+    delta_ddot = -g.k_delta * sech2 * (xv_ddot - 2.0 * tanh_x * xv_dot * xv_dot)
+    omega_d_dot = (
+        c * s_ddot + delta_ddot - k61 * (xv_dot * S + xv * S_dot) - g.k3 * (th_dot - delta_dot)
+    )
+
+    u_n = (omega_d_dot - (g.k1 / g.k7) * err - g.k4 * (omega - omega_d)) / walker.a_n
+    V_d = 0.5 * (
+        g.k6 * (p * p + l * l)
+        + g.k1 * err * err
+        + g.k7 * (omega - omega_d) ** 2
+        + g.k8 * (v - g.v_d) ** 2
+    )
+    return FollowingOutput(u_n, u_f, p, l, th, delta, omega_d, omega_d_dot, s_dot, V_d)

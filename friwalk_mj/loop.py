@@ -1,0 +1,138 @@
+"""The closed loop: person, guidance and plant, one control period at a time.
+
+Each tick: read the plant's state, let the person push, let the guidance brake, hold both for one
+control period while the plant integrates ``control_period / physics_step`` steps (derived once,
+refused unless whole). Until thrust estimation exists the guidance reads the plant's true wheel
+speeds and human torques (the ``oracle`` estimator).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers.guidance import GuidanceInputs, guidance_step, initial_state
+from controllers.walker import handle_forces_to_wheel_torques
+from friwalk_mj.metrics import compute_metrics
+from friwalk_mj.people import Person
+from friwalk_mj.plant import BrakeCommand, Plant, Pose
+from scenarios.scenario import Scenario
+
+SERIES_KEYS: tuple[str, ...] = (
+    "t", "x", "y", "theta", "v", "omega",
+    "wheel_speed_left", "wheel_speed_right", "tau_h_left", "tau_h_right",
+    "tau_b_left", "tau_b_right", "level_left", "level_right", "hold",
+    "force_left", "force_right", "lateral_slip",
+    "s", "p", "l", "theta_tilde", "V",
+    "target_s", "target_l", "target_theta_tilde", "V_target", "V_d", "u_n_d", "u_tilde", "f",
+    "infeasible",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished run: its scenario, metrics and per-tick time series (arrays by ``SERIES_KEYS``)."""
+
+    scenario: Scenario
+    guidance: bool
+    metrics: dict[str, Any]
+    series: dict[str, np.ndarray]
+
+
+def substeps(control_period: float, physics_step: float) -> int:
+    """Physics steps per control period; ValueError unless the ratio is a whole number."""
+    ratio = control_period / physics_step
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ValueError(
+            f"control period {control_period} s is not a whole multiple of the physics step "
+            f"{physics_step} s (ratio {ratio:.6g})"
+        )
+    return n
+
+
+def make_plant(kind: str) -> Plant:
+    """A fresh plant of the given kind; both describe the walker of ``models/friwalk.xml``."""
+    from friwalk_mj.model import load_model, walker_params_from_model
+
+    if kind == "mujoco":
+        from friwalk_mj.mujoco_plant import MujocoPlant
+
+        return MujocoPlant()
+    if kind == "unicycle":
+        from friwalk_mj.unicycle import UnicyclePlant
+
+        return UnicyclePlant(walker_params_from_model(load_model()))
+    raise ValueError(f"unknown plant {kind!r}; choose unicycle or mujoco")
+
+
+def simulate(scenario: Scenario, *, guidance: bool = True, plant: Plant | None = None) -> RunResult:
+    """Run ``scenario`` to completion or ``scenario.duration`` and return metrics and series."""
+    plant = plant if plant is not None else make_plant(scenario.plant)
+    walker = plant.params
+    dt = scenario.control_period
+    n_sub = substeps(dt, plant.physics_step)
+    path = scenario.path.build()
+    rng = np.random.default_rng(scenario.seed)
+    x0, y0, theta0 = scenario.initial_pose
+    plant.reset(Pose(x0, y0, theta0))
+    state = initial_state(path, x0, y0)
+    person = Person(scenario.person, path, walker, dt, rng, s0=state.s)
+    params = scenario.guidance
+    length = path.length
+
+    n_ticks = math.ceil(scenario.duration / dt - 1e-9)
+    rows = np.zeros((n_ticks, len(SERIES_KEYS)))
+    s_metric = state.s
+    completion_time = None
+    released = BrakeCommand()
+    wall_start = time.perf_counter()
+    k = 0
+    for k in range(n_ticks):
+        truth = plant.truth()
+        pose = truth.pose
+        forces = person.forces(truth)
+        plant.apply_handle_forces(forces)
+        tau_h_l, tau_h_r = handle_forces_to_wheel_torques(forces.left, forces.right, walker)
+        if guidance:
+            inputs = GuidanceInputs(
+                pose.x, pose.y, pose.theta,
+                truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
+            )  # fmt: skip
+            state, out = guidance_step(params, walker, path, dt, state, inputs)
+            command = BrakeCommand(out.level_left, out.level_right, out.hold)
+            law = out.law
+            diag = (
+                state.s - law.s_dot * dt, law.l, law.theta_tilde, out.V, law.V_d, law.u_n,
+                out.u_tilde, out.f, 0.0 if out.feasible else 1.0,
+            )  # fmt: skip
+        else:
+            command = released
+            diag = (math.nan,) * 8 + (0.0,)
+        plant.set_brakes(command)
+
+        s_metric = path.project(pose.x, pose.y, s_metric)
+        p, l, th = path.frenet(pose.x, pose.y, pose.theta, s_metric)
+        rows[k] = (
+            truth.t, pose.x, pose.y, pose.theta, truth.v, truth.omega,
+            truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
+            truth.tau_b_left, truth.tau_b_right, command.level_left, command.level_right,
+            float(command.hold), forces.left[0], forces.right[0], truth.lateral_slip,
+            s_metric, p, l, th, 0.5 * (l * l + th * th), *diag,
+        )  # fmt: skip
+        p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, length)
+        if p_end >= 0.0 and abs(l_end) <= scenario.goal_tolerance:
+            completion_time = truth.t
+            k += 1
+            break
+        plant.advance(n_sub)
+    else:
+        k = n_ticks
+    wall_time = time.perf_counter() - wall_start
+    series = {key: rows[:k, i].copy() for i, key in enumerate(SERIES_KEYS)}
+    metrics = compute_metrics(series, dt, params.T_d, completion_time, wall_time)
+    return RunResult(scenario=scenario, guidance=guidance, metrics=metrics, series=series)

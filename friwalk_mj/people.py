@@ -1,0 +1,142 @@
+"""Scripted people: how hard, and where, the person pushes the handles.
+
+Every person returns forward handle forces in the body frame, bounded to what a person pushes
+on a rollator (``push_max`` forward, ``pull_max`` backward per handle, in newtons; measured
+rollator pushing forces are tens of newtons). The person perceives the true walker state.
+
+- ``cooperative`` (the paper's first experiment): pushes with eq. 7 using its own gains and
+  desired speed; the law's (u_f, u_n) is taken as the *total* wheel torque the person wants, so
+  the person also supplies the rolling resistance b_w alpha' it feels all the time, but does not
+  anticipate the brakes (they are the guidance's suggestion, which the person yields to).
+  Two sinusoids in quadrature of ``disturbance_amplitude`` [N m] are added to the wheel torques.
+- ``uncooperative`` (the paper's Fig. 8): regulates its speed like the cooperative person but
+  does not steer towards the path; instead it pushes a turning torque away from it,
+  u_n^h = sigma A (1 - cos(2 pi f t)) / 2, sigma = +1 on the left of the path (l >= 0) and -1 on
+  the right, so the push always diverges and its magnitude oscillates between 0 and A.
+- ``steady``: a constant forward force on each handle (for tests).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from controllers.following import FollowingGains, FollowingInputs, follow
+from controllers.path import Path
+from controllers.walker import WalkerParams, wheel_torques_to_handle_forces
+from friwalk_mj.plant import GroundTruth, HandleForces
+
+PersonKind = Literal["cooperative", "uncooperative", "steady"]
+PERSON_KINDS: tuple[str, ...] = ("cooperative", "uncooperative", "steady")
+
+
+def _default_person_gains() -> FollowingGains:
+    # A person steers more lazily than the guidance (smaller heading and yaw-rate gains, the
+    # smallest approach angle allowed), which is why the guidance brakes even without disturbance.
+    return FollowingGains(k3=0.8, k4=2.0, k5=1.0, k_delta=3 * math.pi / 8, v_d=0.6)
+
+
+@dataclass(frozen=True)
+class PersonParams:
+    """A scripted person.
+
+    Attributes:
+        kind: ``cooperative``, ``uncooperative`` or ``steady``.
+        gains: the person's own eq. 7 gains and desired speed ``gains.v_d`` [m/s].
+        disturbance_amplitude: cooperative: amplitude of the quadrature sinusoids [N m].
+        disturbance_frequency: their frequency [Hz].
+        push_amplitude: uncooperative: largest turning torque away from the path A [N m].
+        push_frequency: uncooperative: frequency f of the push [Hz].
+        steady_force: steady: forward force on each handle [N].
+        push_max: largest forward force per handle [N].
+        pull_max: largest backward force per handle [N].
+    """
+
+    kind: PersonKind = "cooperative"
+    gains: FollowingGains = field(default_factory=_default_person_gains)
+    disturbance_amplitude: float = 0.1
+    disturbance_frequency: float = 0.5
+    push_amplitude: float = 0.3
+    push_frequency: float = 0.1
+    steady_force: float = 5.0
+    push_max: float = 40.0
+    pull_max: float = 20.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in PERSON_KINDS:
+            raise ValueError(f"person.kind must be one of {PERSON_KINDS}, got {self.kind!r}")
+        for name in (
+            "disturbance_amplitude",
+            "disturbance_frequency",
+            "push_amplitude",
+            "push_frequency",
+            "push_max",
+            "pull_max",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"person.{name} must be finite and >= 0, got {value!r}")
+        if not math.isfinite(self.steady_force):
+            raise ValueError(f"person.steady_force must be finite, got {self.steady_force!r}")
+
+
+class Person:
+    """A person walking with the walker, with explicit state (its own virtual target s)."""
+
+    def __init__(
+        self,
+        params: PersonParams,
+        path: Path,
+        walker: WalkerParams,
+        dt: float,
+        rng: np.random.Generator,
+        s0: float,
+    ) -> None:
+        self.params = params
+        self._path = path
+        self._walker = walker
+        self._dt = dt
+        self._s = s0
+        # The disturbance phase is the only random choice: one draw from the scenario's generator.
+        self._phase = float(rng.uniform(0.0, 2.0 * math.pi))
+
+    def wheel_torques(self, truth: GroundTruth) -> tuple[float, float]:
+        """Desired human wheel torques (tau_l^h, tau_r^h) [N m] before the force bounds."""
+        p, w = self.params, self._walker
+        if p.kind == "steady":
+            return p.steady_force * w.r, p.steady_force * w.r
+        pose = truth.pose
+        out = follow(
+            self._path,
+            self._s,
+            FollowingInputs(pose.x, pose.y, pose.theta, truth.v, truth.omega),
+            p.gains,
+            w,
+        )
+        self._s += out.s_dot * self._dt
+        u_f, u_n = out.u_f, out.u_n
+        if p.kind == "uncooperative":
+            sigma = 1.0 if out.l >= 0.0 else -1.0
+            u_n = (
+                sigma
+                * p.push_amplitude
+                * 0.5
+                * (1.0 - math.cos(2 * math.pi * p.push_frequency * truth.t))
+            )
+        tau_l = 0.5 * (u_f - u_n) + w.b_w * truth.wheel_speed_left
+        tau_r = 0.5 * (u_f + u_n) + w.b_w * truth.wheel_speed_right
+        if p.kind == "cooperative" and p.disturbance_amplitude > 0.0:
+            angle = 2 * math.pi * p.disturbance_frequency * truth.t + self._phase
+            tau_l += p.disturbance_amplitude * math.sin(angle)
+            tau_r += p.disturbance_amplitude * math.cos(angle)
+        return tau_l, tau_r
+
+    def forces(self, truth: GroundTruth) -> HandleForces:
+        """Handle forces for this tick (advances the person's own virtual target)."""
+        tau_l, tau_r = self.wheel_torques(truth)
+        (f_l, _), (f_r, _) = wheel_torques_to_handle_forces(tau_l, tau_r, self._walker)
+        lo, hi = -self.params.pull_max, self.params.push_max
+        return HandleForces(left=(min(max(f_l, lo), hi), 0.0), right=(min(max(f_r, lo), hi), 0.0))
