@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -15,7 +16,9 @@ from pathlib import Path
 import scenarios
 from scenarios.scenario import PLANTS, ScenarioError
 
+EXIT_FAILED = 1
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -25,9 +28,22 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("list", help="list the registered scenarios")
     run = commands.add_parser("run", help="run one scenario")
-    run.add_argument("name", help="scenario name (see `friwalk list`)")
+    _scenario_arguments(run)
     run.add_argument("--plant", choices=PLANTS, help="override the scenario's plant")
-    run.add_argument(
+    run.add_argument("--out", type=Path, help="run directory (default: runs/NAME)")
+    run.add_argument("--no-guidance", action="store_true", help="brakes off: the unguided baseline")
+    run.add_argument("--spawn", action="store_true", help="open the Rerun viewer live")
+    run.add_argument("--no-record", action="store_true", help="write no recording.rrd")
+    compare = commands.add_parser("compare", help="run one scenario on both plants and compare")
+    _scenario_arguments(compare)
+    compare.add_argument("--out", type=Path, help="output directory (default: runs/NAME-compare)")
+    compare.add_argument("--no-guidance", action="store_true", help="brakes off on both plants")
+    return parser
+
+
+def _scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("name", help="scenario name (see `friwalk list`)")
+    parser.add_argument(
         "--set",
         dest="overrides",
         action="append",
@@ -35,14 +51,11 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a scenario field, e.g. --set guidance.T_d=0.02 (repeatable)",
     )
-    run.add_argument("--out", type=Path, help="run directory (default: runs/NAME)")
-    run.add_argument("--no-guidance", action="store_true", help="brakes off: the unguided baseline")
-    return parser
 
 
 def _resolve(args: argparse.Namespace) -> scenarios.Scenario:
     scenario = scenarios.with_overrides(scenarios.get(args.name), args.overrides)
-    if args.plant:
+    if getattr(args, "plant", None):
         scenario = dataclasses.replace(scenario, plant=args.plant)
     try:
         scenario.path.build()
@@ -62,7 +75,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     scenario = _resolve(args)
     out = args.out if args.out is not None else Path("runs") / scenario.name
-    result = run(scenario, out, guidance=not args.no_guidance)
+    result = run(
+        scenario, out, guidance=not args.no_guidance, record=not args.no_record, spawn=args.spawn
+    )
     m = result.metrics
     done = f"completed in {m['completion_time_s']:.1f} s" if m["completed"] else "not completed"
     print(
@@ -75,16 +90,46 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from friwalk_mj.compare import compare
+
+    scenario = _resolve(args)
+    out = args.out if args.out is not None else Path("runs") / f"{scenario.name}-compare"
+    summary = compare(scenario, out, guidance=not args.no_guidance).summary
+    print(
+        f"{scenario.name}: position difference max {summary['position_difference_max_m']:.3f} m, "
+        f"RMS {summary['position_difference_rms_m']:.3f} m; completion MuJoCo "
+        f"{summary['completion_time_mujoco_s']} s, unicycle {summary['completion_time_unicycle_s']} s"
+    )
+    print(f"report in {out}/comparison.md")
+    return 0
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``friwalk`` console script."""
+    from friwalk_mj.loop import RunAborted
+
     args = _parser().parse_args(argv)
+    # SIGTERM ends a run like Ctrl-C: partial metrics and a readable recording are kept.
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         if args.command == "list":
             return _cmd_list()
+        if args.command == "compare":
+            return _cmd_compare(args)
         return _cmd_run(args)
     except ScenarioError as error:
         print(f"friwalk: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except RunAborted as aborted:
+        print(f"friwalk: {aborted}; partial outputs kept", file=sys.stderr)
+        return EXIT_INTERRUPTED if aborted.status == "interrupted" else EXIT_FAILED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -31,6 +31,30 @@ SERIES_KEYS: tuple[str, ...] = (
     "target_s", "target_l", "target_theta_tilde", "V_target", "V_d", "u_n_d", "u_tilde", "f",
     "infeasible",
 )  # fmt: skip
+
+
+class RunAborted(RuntimeError):
+    """A run that stopped early (physics error, interruption); ``result`` holds the partial run.
+
+    ``status`` is ``"failed"`` or ``"interrupted"``; ``cause`` the original exception.
+    """
+
+    def __init__(self, status: str, cause: BaseException, result: RunResult) -> None:
+        super().__init__(f"run {status} at t = {result.metrics['sim_time_s']:.2f} s: {cause}")
+        self.status = status
+        self.cause = cause
+        self.result = result
+
+
+class BlockSink(Protocol):
+    """Where the loop sends blocks of consecutive ticks as they are made (a recording)."""
+
+    def log_block(self, block: dict[str, np.ndarray]) -> None: ...
+
+
+# Ticks per block sent to a sink: ~2.5 s of simulated time, cheap to send (columns) and small
+# enough that a run that dies leaves nearly all of its recording behind.
+BLOCK_TICKS = 250
 
 
 @dataclass(frozen=True)
@@ -70,8 +94,21 @@ def make_plant(kind: str) -> Plant:
     raise ValueError(f"unknown plant {kind!r}; choose unicycle or mujoco")
 
 
-def simulate(scenario: Scenario, *, guidance: bool = True, plant: Plant | None = None) -> RunResult:
-    """Run ``scenario`` to completion or ``scenario.duration`` and return metrics and series."""
+def simulate(
+    scenario: Scenario,
+    *,
+    guidance: bool = True,
+    plant: Plant | None = None,
+    sink: BlockSink | None = None,
+) -> RunResult:
+    """Run ``scenario`` to completion or ``scenario.duration`` and return metrics and series.
+
+    ``sink`` (a recording) receives the series in blocks of ``BLOCK_TICKS`` as the run goes.
+
+    Raises:
+        RunAborted: the run stopped early (a physics error, a non-finite state, Ctrl-C or
+            SIGTERM); its ``result`` has the metrics and series up to the last tick made.
+    """
     plant = plant if plant is not None else make_plant(scenario.plant)
     walker = plant.params
     dt = scenario.control_period
@@ -90,49 +127,67 @@ def simulate(scenario: Scenario, *, guidance: bool = True, plant: Plant | None =
     s_metric = state.s
     completion_time = None
     released = BrakeCommand()
+    no_diagnostics = (math.nan,) * 8 + (0.0,)
+    made = sent = 0
+    aborted: tuple[str, BaseException] | None = None
     wall_start = time.perf_counter()
-    k = 0
-    for k in range(n_ticks):
-        truth = plant.truth()
-        pose = truth.pose
-        forces = person.forces(truth)
-        plant.apply_handle_forces(forces)
-        tau_h_l, tau_h_r = handle_forces_to_wheel_torques(forces.left, forces.right, walker)
-        if guidance:
-            inputs = GuidanceInputs(
-                pose.x, pose.y, pose.theta,
-                truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
-            )  # fmt: skip
-            state, out = guidance_step(params, walker, path, dt, state, inputs)
-            command = BrakeCommand(out.level_left, out.level_right, out.hold)
-            law = out.law
-            diag = (
-                state.s - law.s_dot * dt, law.l, law.theta_tilde, out.V, law.V_d, law.u_n,
-                out.u_tilde, out.f, 0.0 if out.feasible else 1.0,
-            )  # fmt: skip
-        else:
-            command = released
-            diag = (math.nan,) * 8 + (0.0,)
-        plant.set_brakes(command)
+    try:
+        for k in range(n_ticks):
+            truth = plant.truth()
+            pose = truth.pose
+            forces = person.forces(truth)
+            plant.apply_handle_forces(forces)
+            tau_h_l, tau_h_r = handle_forces_to_wheel_torques(forces.left, forces.right, walker)
+            if guidance:
+                inputs = GuidanceInputs(
+                    pose.x, pose.y, pose.theta,
+                    truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
+                )  # fmt: skip
+                state, out = guidance_step(params, walker, path, dt, state, inputs)
+                command = BrakeCommand(out.level_left, out.level_right, out.hold)
+                law = out.law
+                diagnostics = (
+                    state.s - law.s_dot * dt, law.l, law.theta_tilde, out.V, law.V_d, law.u_n,
+                    out.u_tilde, out.f, 0.0 if out.feasible else 1.0,
+                )  # fmt: skip
+            else:
+                command, diagnostics = released, no_diagnostics
+            plant.set_brakes(command)
 
-        s_metric = path.project(pose.x, pose.y, s_metric)
-        p, l, th = path.frenet(pose.x, pose.y, pose.theta, s_metric)
-        rows[k] = (
-            truth.t, pose.x, pose.y, pose.theta, truth.v, truth.omega,
-            truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
-            truth.tau_b_left, truth.tau_b_right, command.level_left, command.level_right,
-            float(command.hold), forces.left[0], forces.right[0], truth.lateral_slip,
-            s_metric, p, l, th, 0.5 * (l * l + th * th), *diag,
-        )  # fmt: skip
-        p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, length)
-        if p_end >= 0.0 and abs(l_end) <= scenario.goal_tolerance:
-            completion_time = truth.t
-            k += 1
-            break
-        plant.advance(n_sub)
-    else:
-        k = n_ticks
+            s_metric = path.project(pose.x, pose.y, s_metric)
+            p, l, th = path.frenet(pose.x, pose.y, pose.theta, s_metric)
+            rows[k] = (
+                truth.t, pose.x, pose.y, pose.theta, truth.v, truth.omega,
+                truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
+                truth.tau_b_left, truth.tau_b_right, command.level_left, command.level_right,
+                float(command.hold), forces.left[0], forces.right[0], truth.lateral_slip,
+                s_metric, p, l, th, 0.5 * (l * l + th * th), *diagnostics,
+            )  # fmt: skip
+            made = k + 1
+            if sink is not None and made - sent >= BLOCK_TICKS:
+                sink.log_block(_block(rows, sent, made))
+                sent = made
+            p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, length)
+            if p_end >= 0.0 and abs(l_end) <= scenario.goal_tolerance:
+                completion_time = truth.t
+                break
+            plant.advance(n_sub)
+    except KeyboardInterrupt as error:
+        aborted = ("interrupted", error)
+    except Exception as error:
+        aborted = ("failed", error)
+    finally:
+        if sink is not None and made > sent:
+            sink.log_block(_block(rows, sent, made))
     wall_time = time.perf_counter() - wall_start
-    series = {key: rows[:k, i].copy() for i, key in enumerate(SERIES_KEYS)}
+    series = _block(rows, 0, made)
     metrics = compute_metrics(series, dt, params.T_d, completion_time, wall_time)
-    return RunResult(scenario=scenario, guidance=guidance, metrics=metrics, series=series)
+    result = RunResult(scenario=scenario, guidance=guidance, metrics=metrics, series=series)
+    if aborted is not None:
+        raise RunAborted(aborted[0], aborted[1], result) from aborted[1]
+    return result
+
+
+def _block(rows: np.ndarray, start: int, stop: int) -> dict[str, np.ndarray]:
+    """Ticks ``start:stop`` of the row buffer as named columns (copies)."""
+    return {key: rows[start:stop, i].copy() for i, key in enumerate(SERIES_KEYS)}

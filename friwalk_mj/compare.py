@@ -1,0 +1,159 @@
+"""MuJoCo versus the ideal unicycle: the same scenario, person, guidance and seed on both plants.
+
+The comparison is open loop in neither: each plant runs its own closed loop, so differences in
+the physics (caster scrub and swivel, contact slip, wheel inertia, the centre-of-mass offset,
+the integrator) show up as differences in the path walked, the braking and the time taken.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from friwalk_mj.loop import RunResult, make_plant, simulate
+from friwalk_mj.runner import write_json
+from scenarios.scenario import Scenario
+
+COMPARED_METRICS = (
+    "completion_time_s",
+    "mean_abs_lateral_error_m",
+    "max_abs_lateral_error_m",
+    "brake_energy_J",
+    "brake_active_fraction",
+    "brake_interventions",
+    "infeasible_fraction",
+    "human_work_J",
+    "max_V_after_transient",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """Results of both plants and their differences (``summary``: JSON-ready)."""
+
+    mujoco: RunResult
+    unicycle: RunResult
+    summary: dict[str, Any]
+
+
+def _delta(a: Any, b: Any) -> float | None:
+    if a is None or b is None:
+        return None
+    return float(a) - float(b)
+
+
+def _account(mj: RunResult, uni: RunResult, summary: dict[str, Any]) -> list[str]:
+    """Short, measured explanations of where and why the plants differ."""
+    s_mj, s_uni = mj.series, uni.series
+    n = summary["common_ticks"]
+    lines = []
+    slip = np.abs(s_mj["lateral_slip"])
+    lines.append(
+        f"Rear-axle side slip in MuJoCo: max {slip.max() * 1000:.1f} mm/s, RMS "
+        f"{math.sqrt(float(np.mean(slip**2))) * 1000:.2f} mm/s (the unicycle has none by "
+        "construction); soft contacts let the tyres creep sideways under the casters' scrub."
+    )
+    v_mj, v_uni = float(np.mean(s_mj["v"][:n])), float(np.mean(s_uni["v"][:n]))
+    lines.append(
+        f"Mean forward speed over the common {n * mj.scenario.control_period:.1f} s: "
+        f"MuJoCo {v_mj:.3f} m/s, unicycle {v_uni:.3f} m/s. The unicycle neglects the casters' "
+        "rolling, swivel and spin inertia and the chassis pitch; the same handle forces therefore "
+        "move the MuJoCo walker differently, most in the transient when the casters swing round."
+    )
+    e_mj, e_uni = mj.metrics["brake_energy_J"], uni.metrics["brake_energy_J"]
+    lines.append(
+        f"Brake energy: MuJoCo {e_mj:.2f} J, unicycle {e_uni:.2f} J. Every difference in the walked "
+        "path feeds back through the guidance (it brakes on the errors it sees), so small physical "
+        "differences grow in the closed loop."
+    )
+    a = summary["com_offset_m"]
+    if a:
+        lines.append(
+            f"Both plants keep the centre-of-mass offset a = {a:.3f} m ahead of the axle (spec 2.1: "
+            "m v' = F + m a omega^2, J omega' = N - m a v omega) and the wheels' spin inertia, so "
+            "these are not a source of difference."
+        )
+    return lines
+
+
+def compare(
+    scenario: Scenario, out_dir: str | Path | None = None, *, guidance: bool = True
+) -> Comparison:
+    """Run ``scenario`` on both plants; with ``out_dir`` write comparison.json and comparison.md."""
+    mj = simulate(dataclasses.replace(scenario, plant="mujoco"), guidance=guidance)
+    uni_plant = make_plant("unicycle")
+    uni_plant_a = uni_plant.params.a
+    uni = simulate(
+        dataclasses.replace(scenario, plant="unicycle"), guidance=guidance, plant=uni_plant
+    )
+    n = min(len(mj.series["t"]), len(uni.series["t"]))
+    dx = mj.series["x"][:n] - uni.series["x"][:n]
+    dy = mj.series["y"][:n] - uni.series["y"][:n]
+    dpos = np.hypot(dx, dy)
+    dtheta = np.abs(np.angle(np.exp(1j * (mj.series["theta"][:n] - uni.series["theta"][:n]))))
+    summary: dict[str, Any] = {
+        "scenario": scenario.name,
+        "guidance": guidance,
+        "common_ticks": int(n),
+        "position_difference_max_m": float(dpos.max()),
+        "position_difference_rms_m": float(np.sqrt(np.mean(dpos**2))),
+        "heading_difference_max_rad": float(dtheta.max()),
+        "heading_difference_rms_rad": float(np.sqrt(np.mean(dtheta**2))),
+        "completion_time_mujoco_s": mj.metrics["completion_time_s"],
+        "completion_time_unicycle_s": uni.metrics["completion_time_s"],
+        "metric_deltas_mujoco_minus_unicycle": {
+            key: _delta(mj.metrics[key], uni.metrics[key]) for key in COMPARED_METRICS
+        },
+        "com_offset_m": uni_plant_a,
+    }
+    summary["account"] = _account(mj, uni, summary)
+    if out_dir is not None:
+        out = Path(out_dir)
+        write_json(out / "comparison.json", summary)
+        (out / "comparison.md").write_text(render_markdown(summary, mj, uni))
+    return Comparison(mujoco=mj, unicycle=uni, summary=summary)
+
+
+def render_markdown(summary: dict[str, Any], mj: RunResult, uni: RunResult) -> str:
+    """A readable comparison report."""
+
+    def fmt(value: Any) -> str:
+        if value is None:
+            return "-"
+        if isinstance(value, bool):
+            return str(value)
+        if isinstance(value, int):
+            return str(value)
+        return f"{value:.3f}"
+
+    rows = [
+        "| metric | MuJoCo | unicycle | MuJoCo - unicycle |",
+        "| --- | --- | --- | --- |",
+    ]
+    for key in COMPARED_METRICS:
+        rows.append(
+            f"| {key} | {fmt(mj.metrics[key])} | {fmt(uni.metrics[key])} | "
+            f"{fmt(summary['metric_deltas_mujoco_minus_unicycle'][key])} |"
+        )
+    return "\n".join(
+        [
+            f"# {summary['scenario']}: MuJoCo versus the ideal unicycle",
+            "",
+            f"Position difference: max {summary['position_difference_max_m']:.3f} m, "
+            f"RMS {summary['position_difference_rms_m']:.3f} m; heading difference: max "
+            f"{summary['heading_difference_max_rad']:.3f} rad, RMS "
+            f"{summary['heading_difference_rms_rad']:.3f} rad "
+            f"(over {summary['common_ticks']} common ticks).",
+            "",
+            *rows,
+            "",
+            "## Where and why they differ",
+            "",
+            *[f"- {line}" for line in summary["account"]],
+            "",
+        ]
+    )

@@ -1,0 +1,516 @@
+"""Rerun recordings of runs: the one module of the project that imports rerun.
+
+Entity tree (timeline ``sim_time``, a duration in seconds):
+
+    world                      static: view coordinates (right-handed, z up)
+    world/path                 static: the desired path, a line strip just above the floor
+    world/trajectory           the travelled path, a growing line strip at ``trail_rate``
+    world/target               the guidance's virtual target (arc length ``target_s`` on the path)
+    world/walker               Transform3D of the walker body: (x, y, z0), yaw theta, at ``pose_rate``
+    world/walker/geometry/...  static: the geoms of the walker body and its descendants, in its frame
+    world/walker/handles       Arrows3D: the forward handle forces at the handles [0.01 m/N]
+    brakes/  comfort/  errors/  wheels/  torques/  guidance/    scalar series, every tick
+
+Estimate columns ``est_<key>`` are plotted beside the truth they estimate (``est_wheel_speed_left``
+as ``wheels/est_speed_left``); estimates of series that have no plot go under ``estimates/``.
+
+Cost: everything temporal goes through ``send_columns`` (about 0.2 us per row and column), and the
+file is flushed after each block, so a run that fails leaves a recording readable up to its last
+block (without the RRD footer that only ``close`` writes: ``rerun rrd verify --check-footers
+false``; the viewer and ``rerun.chunk.RrdReader(path).stream()`` read it).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+if TYPE_CHECKING:
+    import mujoco
+
+TIMELINE = "sim_time"
+APP_ID = "friwalk"
+VIEWER_PORT = 9876  # Rerun's default
+VIEWER_URL = f"rerun+http://127.0.0.1:{VIEWER_PORT}/proxy"
+
+Color = tuple[int, int, int]
+LEFT: Color = (31, 119, 180)
+RIGHT: Color = (255, 127, 14)
+LEFT_EST: Color = (140, 200, 250)
+RIGHT_EST: Color = (255, 200, 120)
+NEUTRAL: Color = (90, 90, 90)
+ACCENT: Color = (214, 39, 40)
+OTHER: Color = (44, 160, 44)
+
+PATH_HEIGHT = 0.005  # [m] above the floor, so the path is not hidden by it
+FORCE_SCALE = 0.01  # [m/N] arrow length per newton of handle force
+DEFAULT_HANDLES = ((0.0, 0.25, 0.9), (0.0, -0.25, 0.9))  # [m] left, right, in the walker frame
+MUJOCO_VISIBLE_GROUPS = 3  # MuJoCo's viewer shows geom groups 0-2 by default; 3+ are collision-only
+
+
+class _Series(NamedTuple):
+    entity: str
+    column: str
+    name: str
+    color: Color
+
+
+_SCALARS: tuple[_Series, ...] = (
+    _Series("brakes/left", "level_left", "left", LEFT),
+    _Series("brakes/right", "level_right", "right", RIGHT),
+    _Series("brakes/hold", "hold", "hold", NEUTRAL),
+    _Series("comfort/V", "V", "V", LEFT),
+    _Series("comfort/V_target", "V_target", "V at target", OTHER),
+    _Series("errors/l", "l", "l [m]", LEFT),
+    _Series("errors/theta_tilde", "theta_tilde", "θ̃ [rad]", RIGHT),
+    _Series("errors/lateral_slip", "lateral_slip", "lateral slip [m/s]", NEUTRAL),
+    _Series("wheels/speed_left", "wheel_speed_left", "left [rad/s]", LEFT),
+    _Series("wheels/speed_right", "wheel_speed_right", "right [rad/s]", RIGHT),
+    _Series("torques/tau_h_left", "tau_h_left", "human left [N m]", LEFT),
+    _Series("torques/tau_h_right", "tau_h_right", "human right [N m]", RIGHT),
+    _Series("torques/tau_b_left", "tau_b_left", "brake left [N m]", (23, 190, 207)),
+    _Series("torques/tau_b_right", "tau_b_right", "brake right [N m]", ACCENT),
+    _Series("guidance/infeasible", "infeasible", "infeasible", ACCENT),
+    _Series("guidance/f", "f", "ROCB f", LEFT),
+    _Series("guidance/u_tilde", "u_tilde", "ũ [rad/s]", RIGHT),
+    _Series("guidance/V_d", "V_d", "V_d", OTHER),
+)
+_PLOTS: tuple[tuple[str, str], ...] = (
+    ("brakes", "Brake levels"),
+    ("comfort", "Comfort V and T_d"),
+    ("errors", "Tracking errors"),
+    ("wheels", "Wheel speeds"),
+    ("torques", "Wheel torques"),
+    ("guidance", "Guidance"),
+)
+_POSE_KEYS = ("t", "x", "y", "theta", "force_left", "force_right", "target_s")
+REQUIRED_KEYS: tuple[str, ...] = tuple(dict.fromkeys((*_POSE_KEYS, *(s.column for s in _SCALARS))))
+EST_PREFIX = "est_"
+
+
+def _estimate_series(key: str) -> _Series:
+    """Where an estimate column is plotted: beside its truth, else under ``estimates/``."""
+    base = key.removeprefix(EST_PREFIX)
+    for truth in _SCALARS:
+        if truth.column == base:
+            parent, leaf = truth.entity.rsplit("/", 1)
+            color = {LEFT: LEFT_EST, RIGHT: RIGHT_EST}.get(truth.color, truth.color)
+            return _Series(f"{parent}/est_{leaf}", key, f"{truth.name} (est)", color)
+    return _Series(f"estimates/{_entity_name(base)}", key, base, NEUTRAL)
+
+
+def _entity_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_\-]", "_", name) or "_"
+
+
+def _yaw_quaternions(theta: np.ndarray) -> np.ndarray:
+    """Rotations about z by ``theta`` [rad] as Rerun quaternions (x, y, z, w), shape (N, 4)."""
+    q = np.zeros((len(theta), 4))
+    q[:, 2] = np.sin(0.5 * theta)
+    q[:, 3] = np.cos(0.5 * theta)
+    return q
+
+
+def _decimate(t: np.ndarray, period: float, last_bin: int) -> tuple[np.ndarray, int]:
+    """Indices of the first tick in each new ``period``-long bin of time, and the last bin."""
+    bins = np.floor(t / period + 1e-9).astype(np.int64)
+    _, first = np.unique(bins, return_index=True)
+    first = first[bins[first] > last_bin]
+    return first, int(bins[-1]) if len(bins) else last_bin
+
+
+class _Geometry(NamedTuple):
+    """Static walker geometry in the walker body frame, ready to log."""
+
+    z0: float  # [m] height of the walker body origin at the default state
+    handles: np.ndarray  # (2, 3) [m] left, right handle positions
+    parts: list[tuple[str, rr.AsComponents]]
+
+
+def _geometry_from_model(model: mujoco.MjModel, walker_body: str) -> _Geometry:
+    """The geoms of ``walker_body`` and its descendants at the default state (``qpos0``)."""
+    import mujoco
+
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, walker_body)
+    if bid < 0:
+        names = [model.body(i).name for i in range(model.nbody)]
+        raise ValueError(f"unknown walker body {walker_body!r}; bodies in the model: {names}")
+    if bid == 0:
+        raise ValueError("the walker body cannot be the world body")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    p_b = data.xpos[bid].copy()
+    r_b = data.xmat[bid].reshape(3, 3).copy()
+
+    def in_body(pos: np.ndarray, mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rel = r_b.T @ mat.reshape(3, 3)
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, rel.ravel())
+        return r_b.T @ (pos - p_b), np.array([quat[1], quat[2], quat[3], quat[0]])
+
+    def descends(body: int) -> bool:
+        while body > 0:
+            if body == bid:
+                return True
+            body = int(model.body_parentid[body])
+        return False
+
+    g = mujoco.mjtGeom
+    parts: list[tuple[str, rr.AsComponents]] = []
+    for i in range(model.ngeom):
+        gtype = int(model.geom_type[i])
+        if not descends(int(model.geom_bodyid[i])) or gtype in (g.mjGEOM_PLANE, g.mjGEOM_HFIELD):
+            continue
+        matid = int(model.geom_matid[i])
+        rgba = model.mat_rgba[matid] if matid >= 0 else model.geom_rgba[i]
+        if model.geom_group[i] >= MUJOCO_VISIBLE_GROUPS or rgba[3] <= 0.0:
+            continue
+        color = [np.round(255 * np.clip(rgba, 0.0, 1.0)).astype(np.uint8)]
+        pos, quat = in_body(data.geom_xpos[i], data.geom_xmat[i])
+        rmat = r_b.T @ data.geom_xmat[i].reshape(3, 3)
+        size = model.geom_size[i]
+        rot = rr.Quaternion(xyzw=quat)
+        if gtype == g.mjGEOM_BOX:
+            arch: rr.AsComponents = rr.Boxes3D(
+                half_sizes=[size], centers=[pos], quaternions=[rot], colors=color, fill_mode="solid"
+            )
+        elif gtype == g.mjGEOM_CYLINDER:
+            arch = rr.Cylinders3D(
+                lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[rot],
+                colors=color, fill_mode="solid",
+            )  # fmt: skip
+        elif gtype == g.mjGEOM_SPHERE:
+            arch = rr.Ellipsoids3D(
+                half_sizes=[[size[0]] * 3], centers=[pos], colors=color, fill_mode="solid"
+            )
+        elif gtype == g.mjGEOM_ELLIPSOID:
+            arch = rr.Ellipsoids3D(
+                half_sizes=[size], centers=[pos], quaternions=[rot], colors=color, fill_mode="solid"
+            )
+        elif gtype == g.mjGEOM_CAPSULE:
+            # Rerun's capsule runs from its origin along +z; MuJoCo's is centred on the geom.
+            start = pos - rmat[:, 2] * size[1]
+            arch = rr.Capsules3D(
+                lengths=[2 * size[1]], radii=[size[0]], translations=[start], quaternions=[rot],
+                colors=color,
+            )  # fmt: skip
+        elif gtype == g.mjGEOM_MESH:
+            mesh = int(model.geom_dataid[i])
+            v0, nv = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+            f0, nf = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
+            verts = model.mesh_vert[v0 : v0 + nv] @ rmat.T + pos
+            arch = rr.Mesh3D(
+                vertex_positions=verts, triangle_indices=model.mesh_face[f0 : f0 + nf],
+                albedo_factor=color[0],
+            )  # fmt: skip
+        else:  # SDF and other exotic types: their bounding box
+            aabb = model.geom_aabb[i]
+            arch = rr.Boxes3D(
+                half_sizes=[aabb[3:]], centers=[pos + rmat @ aabb[:3]],
+                quaternions=[rot], colors=color,
+            )  # fmt: skip
+        name = model.geom(i).name or f"{model.body(int(model.geom_bodyid[i])).name}_geom{i}"
+        parts.append((f"world/walker/geometry/{_entity_name(name)}", arch))
+
+    handles = np.array(DEFAULT_HANDLES, dtype=float)
+    for k, site in enumerate(("handle_left", "handle_right")):
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+        if sid >= 0:
+            handles[k] = in_body(data.site_xpos[sid], data.site_xmat[sid])[0]
+    return _Geometry(z0=float(p_b[2]), handles=handles, parts=parts)
+
+
+def _placeholder_geometry() -> _Geometry:
+    """A rollator-sized wire box, for recordings made without a model."""
+    box = rr.Boxes3D(half_sizes=[[0.3, 0.28, 0.45]], centers=[[0.0, 0.0, 0.45]], colors=[NEUTRAL])
+    return _Geometry(
+        z0=0.0,
+        handles=np.array(DEFAULT_HANDLES),
+        parts=[("world/walker/geometry/placeholder", box)],
+    )
+
+
+def default_blueprint(estimates_plot: bool = False) -> rrb.Blueprint:
+    """The layout a recording opens with: the world beside a column of time series."""
+    plots = [rrb.TimeSeriesView(origin=origin, name=name) for origin, name in _PLOTS]
+    if estimates_plot:
+        plots.append(rrb.TimeSeriesView(origin="estimates", name="Other estimates"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="World"),
+            rrb.Vertical(*plots),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=False,
+    )
+
+
+class Recorder:
+    """Writes one run to an .rrd file and/or a spawned viewer, block by block.
+
+    Args:
+        out_file: the .rrd file to write, or None for a viewer only.
+        spawn: also open a Rerun viewer and stream to it.
+        recording_id: the recording's id (e.g. scenario name and seed).
+        path_xy: the desired path as a polyline, shape (N, 2) [m].
+        T_d: the comfort threshold drawn beside V [m^2 ~ rad^2].
+        model: the compiled walker model, for its geometry and handle sites; None draws a box.
+        walker_body: the walker's body in ``model``; its frame is ``world/walker``.
+        estimate_keys: ``est_*`` columns the blocks will carry (styled up front; columns found
+            later are styled when first seen).
+        pose_rate: rate of the 3D poses and handle arrows [Hz].
+        trail_rate: rate of the travelled-path strip [Hz]; each sample repeats the whole strip.
+    """
+
+    def __init__(
+        self,
+        out_file: Path | None,
+        *,
+        spawn: bool = False,
+        recording_id: str,
+        path_xy: np.ndarray,
+        T_d: float,
+        model: mujoco.MjModel | None = None,
+        walker_body: str = "chassis",
+        estimate_keys: Sequence[str] = (),
+        pose_rate: float = 30.0,
+        trail_rate: float = 5.0,
+    ) -> None:
+        path_xy = np.asarray(path_xy, dtype=float)
+        if path_xy.ndim != 2 or path_xy.shape[1] != 2 or len(path_xy) < 2:
+            raise ValueError(f"path_xy must have shape (N >= 2, 2), got {path_xy.shape}")
+        if not np.all(np.isfinite(path_xy)):
+            raise ValueError("path_xy contains non-finite values")
+        if not (math.isfinite(T_d) and T_d > 0.0):
+            raise ValueError(f"T_d must be finite and > 0, got {T_d!r}")
+        for name, rate in (("pose_rate", pose_rate), ("trail_rate", trail_rate)):
+            if not (math.isfinite(rate) and rate > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {rate!r}")
+        bad = [k for k in estimate_keys if not k.startswith(EST_PREFIX) or k == EST_PREFIX]
+        if bad:
+            raise ValueError(f"estimate keys must look like '{EST_PREFIX}<series>', got {bad}")
+        if out_file is None and not spawn:
+            raise ValueError("nothing to record to: give out_file, spawn=True, or both")
+
+        self._T_d = float(T_d)
+        self._spawn = spawn
+        self._pose_period = 1.0 / pose_rate
+        self._trail_period = 1.0 / trail_rate
+        self._closed = False
+        self._last_t = -math.inf
+        self._pose_bin = -(2**62)
+        self._trail_bin = -(2**62)
+        self._trail = np.empty((0, 3))
+        self._estimates: dict[str, _Series] = {}
+        seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
+        self._path_xy = path_xy
+        self._path_s = np.concatenate(([0.0], np.cumsum(seg)))
+
+        geometry = (
+            _placeholder_geometry() if model is None else _geometry_from_model(model, walker_body)
+        )
+        self._z0 = geometry.z0
+        self._handles = geometry.handles
+
+        declared = [_estimate_series(k) for k in dict.fromkeys(estimate_keys)]
+        blueprint = default_blueprint(any(s.entity.startswith("estimates/") for s in declared))
+        self._rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
+        if spawn:
+            # rr.spawn searches PATH for the viewer; prefer the one installed beside this Python
+            # (an un-activated venv has it there but not on PATH).
+            viewer = Path(sys.executable).with_name("rerun")
+            rr.spawn(
+                port=VIEWER_PORT,
+                connect=False,
+                executable_path=str(viewer) if viewer.is_file() else None,
+                recording=self._rec,
+            )
+        if out_file is None:
+            self._rec.connect_grpc(VIEWER_URL, default_blueprint=blueprint)
+        elif spawn:
+            self._rec.set_sinks(
+                rr.GrpcSink(VIEWER_URL), rr.FileSink(Path(out_file)), default_blueprint=blueprint
+            )
+        else:
+            self._rec.save(Path(out_file), default_blueprint=blueprint)
+
+        log = self._rec.log
+        log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        path3 = np.column_stack((path_xy, np.full(len(path_xy), PATH_HEIGHT)))
+        log("world/path", rr.LineStrips3D([path3], colors=[OTHER], radii=[0.01]), static=True)
+        for entity, arch in geometry.parts:
+            log(entity, arch, static=True)
+        log(
+            "world/walker/handles",
+            rr.Arrows3D.from_fields(origins=self._handles, colors=[LEFT, RIGHT], radii=[0.01]),
+            static=True,
+        )
+        log(
+            "world/trajectory",
+            rr.LineStrips3D.from_fields(colors=[ACCENT], radii=[0.008]),
+            static=True,
+        )
+        log("world/target", rr.Points3D.from_fields(colors=[OTHER], radii=[0.03]), static=True)
+        for series in _SCALARS:
+            self._style(series)
+        self._style(_Series("comfort/T_d", "", "T_d", NEUTRAL))
+        for series in declared:
+            self._estimates[series.column] = series
+            self._style(series)
+        self._flush()
+
+    def _flush(self) -> None:
+        # A viewer that is slow, closed or never started makes a blocking flush wait and raise
+        # (gRPC gives up after ~6 s); with a viewer, start the flush without waiting for it.
+        # ``disconnect`` still drains every sink and writes the file's footer.
+        self._rec.flush(timeout_sec=0.0 if self._spawn else 1e38)
+
+    def _style(self, series: _Series) -> None:
+        self._rec.log(
+            series.entity, rr.SeriesLines(names=series.name, colors=[series.color]), static=True
+        )
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def log_block(self, block: Mapping[str, np.ndarray]) -> None:
+        """Log consecutive ticks: columns by the loop's ``SERIES_KEYS`` (plus ``est_*`` columns).
+
+        Every column must be 1-D and as long as ``t``; ``t`` must not run backwards, within the
+        block or from the previous one. NaN values are logged as they are (unguided diagnostics);
+        poses that are not finite are left out of the 3D view. Unknown columns are ignored.
+        """
+        if self._closed:
+            raise RuntimeError("log_block on a closed Recorder")
+        missing = [k for k in REQUIRED_KEYS if k not in block]
+        if missing:
+            raise KeyError(f"block lacks columns {missing}; required: {list(REQUIRED_KEYS)}")
+        t = np.asarray(block["t"], dtype=float)
+        n = len(t)
+        cols = {}
+        for key, value in block.items():
+            if key in REQUIRED_KEYS or key.startswith(EST_PREFIX):
+                arr = np.asarray(value, dtype=float)
+                if arr.shape != (n,):
+                    raise ValueError(f"column {key!r} has shape {arr.shape}, expected ({n},)")
+                cols[key] = arr
+        if n == 0:
+            return
+        if not np.all(np.isfinite(t)):
+            raise ValueError("column 't' contains non-finite times")
+        if t[0] < self._last_t or np.any(np.diff(t) < 0.0):
+            raise ValueError(
+                f"time runs backwards: block starts at {t[0]} s after {self._last_t} s "
+                "or is not sorted"
+            )
+        self._last_t = float(t[-1])
+
+        send = self._rec.send_columns
+        times = [rr.TimeColumn(TIMELINE, duration=t)]
+        for series in _SCALARS:
+            send(
+                series.entity,
+                indexes=times,
+                columns=rr.Scalars.columns(scalars=cols[series.column]),
+            )
+        send(
+            "comfort/T_d", indexes=times, columns=rr.Scalars.columns(scalars=np.full(n, self._T_d))
+        )
+        for key in cols:
+            if key.startswith(EST_PREFIX):
+                series = self._estimates.get(key)
+                if series is None:
+                    series = self._estimates[key] = _estimate_series(key)
+                    self._style(series)
+                send(series.entity, indexes=times, columns=rr.Scalars.columns(scalars=cols[key]))
+
+        self._log_poses(t, cols)
+        self._log_trail(t, cols)
+        self._flush()
+
+    def _log_poses(self, t: np.ndarray, cols: Mapping[str, np.ndarray]) -> None:
+        idx, self._pose_bin = _decimate(t, self._pose_period, self._pose_bin)
+        idx = np.union1d(idx, [len(t) - 1])  # the block's last pose, so a failed run ends there
+        x, y, theta = cols["x"][idx], cols["y"][idx], cols["theta"][idx]
+        ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(theta)
+        idx, x, y, theta = idx[ok], x[ok], y[ok], theta[ok]
+        if len(idx) == 0:
+            return
+        m = len(idx)
+        times = [rr.TimeColumn(TIMELINE, duration=t[idx])]
+        send = self._rec.send_columns
+        send(
+            "world/walker",
+            indexes=times,
+            columns=rr.Transform3D.columns(
+                translation=np.column_stack((x, y, np.full(m, self._z0))),
+                quaternion=_yaw_quaternions(theta),
+            ),
+        )
+        forces = np.nan_to_num(np.column_stack((cols["force_left"][idx], cols["force_right"][idx])))
+        vectors = np.zeros((m, 2, 3))
+        vectors[:, :, 0] = FORCE_SCALE * forces
+        send(
+            "world/walker/handles",
+            indexes=times,
+            columns=rr.Arrows3D.columns(vectors=vectors.reshape(-1, 3)).partition(np.full(m, 2)),
+        )
+        s = cols["target_s"][idx]
+        has_target = np.isfinite(s)
+        if np.any(has_target):
+            s = s[has_target]
+            target = np.column_stack(
+                (
+                    np.interp(s, self._path_s, self._path_xy[:, 0]),
+                    np.interp(s, self._path_s, self._path_xy[:, 1]),
+                    np.full(len(s), 2 * PATH_HEIGHT),
+                )
+            )
+            send(
+                "world/target",
+                indexes=[rr.TimeColumn(TIMELINE, duration=t[idx][has_target])],
+                columns=rr.Points3D.columns(positions=target),
+            )
+
+    def _log_trail(self, t: np.ndarray, cols: Mapping[str, np.ndarray]) -> None:
+        idx, self._trail_bin = _decimate(t, self._trail_period, self._trail_bin)
+        idx = np.union1d(idx, [len(t) - 1])
+        x, y = cols["x"][idx], cols["y"][idx]
+        ok = np.isfinite(x) & np.isfinite(y)
+        idx = idx[ok]
+        if len(idx) == 0:
+            return
+        start = len(self._trail)
+        new = np.column_stack((x[ok], y[ok], np.full(len(idx), PATH_HEIGHT)))
+        self._trail = np.concatenate((self._trail, new))
+        strips = [self._trail[: start + k + 1] for k in range(len(idx))]
+        self._rec.send_columns(
+            "world/trajectory",
+            indexes=[rr.TimeColumn(TIMELINE, duration=t[idx])],
+            columns=rr.LineStrips3D.columns(strips=strips),
+        )
+
+    def close(self) -> None:
+        """Flush, write the file's footer and disconnect; calling it again does nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        self._flush()
+        self._rec.disconnect()

@@ -1,0 +1,109 @@
+"""Closed-loop runs on the ideal plant: the paper's claims in form, and every scenario runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import scenarios
+from controllers.guidance import GuidanceInputs, GuidanceParams, guidance_step, initial_state
+from controllers.path import Path
+from controllers.walker import WalkerParams
+from friwalk_mj.loop import simulate, substeps
+
+WALKER = WalkerParams(r=0.1, d=0.5, b_w=0.1, b_max=0.1, m_body=8.0, J_body=0.9, J_w=0.005)
+
+
+def test_substeps_refuses_a_ratio_that_is_not_whole() -> None:
+    assert substeps(0.01, 0.002) == 5
+    assert substeps(0.01, 0.001) == 10
+    with pytest.raises(ValueError, match="whole multiple"):
+        substeps(0.01, 0.003)
+
+
+@pytest.fixture(scope="module")
+def cooperative_ideal():
+    scenario = dataclasses.replace(scenarios.get("paper-cooperative"), plant="unicycle")
+    return simulate(scenario), simulate(scenario, guidance=False)
+
+
+def test_guided_cooperative_completes_with_V_below_Td(cooperative_ideal) -> None:
+    guided, _ = cooperative_ideal
+    m = guided.metrics
+    assert m["completed"]
+    assert m["transient_end_s"] is not None
+    assert m["fraction_V_below_Td"] == 1.0
+    assert m["max_V_after_transient"] <= 0.5
+
+
+def test_guidance_really_brakes(cooperative_ideal) -> None:
+    guided, unguided = cooperative_ideal
+    assert guided.metrics["brake_energy_J"] > 0.1
+    assert guided.metrics["brake_interventions"] >= 1
+    assert unguided.metrics["brake_energy_J"] == 0.0
+    # Brakes only dissipate: the walk with guidance takes longer.
+    assert guided.metrics["completion_time_s"] > unguided.metrics["completion_time_s"]
+
+
+def test_tighter_threshold_brakes_more() -> None:
+    loose = simulate(dataclasses.replace(scenarios.get("paper-cooperative"), plant="unicycle"))
+    tight = simulate(
+        dataclasses.replace(scenarios.get("paper-cooperative-tight"), plant="unicycle")
+    )
+    assert tight.metrics["brake_energy_J"] > loose.metrics["brake_energy_J"]
+    assert tight.metrics["brake_active_fraction"] > loose.metrics["brake_active_fraction"]
+    assert tight.metrics["max_V_after_transient"] <= 0.02
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_every_scenario_runs_a_short_horizon(name: str) -> None:
+    scenario = dataclasses.replace(scenarios.get(name), plant="unicycle", duration=3.0)
+    result = simulate(scenario)
+    series = result.series
+    assert len(series["t"]) == 300
+    for key in ("x", "y", "level_left", "level_right", "V"):
+        assert np.all(np.isfinite(series[key]))
+    assert np.all((series["level_left"] >= 0) & (series["level_left"] <= 1))
+
+
+def test_same_seed_same_run_and_seed_matters() -> None:
+    scenario = dataclasses.replace(
+        scenarios.get("paper-cooperative"), plant="unicycle", duration=5.0
+    )
+    a, b = simulate(scenario), simulate(scenario)
+    c = simulate(dataclasses.replace(scenario, seed=1))
+    for key in a.series:
+        np.testing.assert_array_equal(a.series[key], b.series[key])
+    assert not np.array_equal(a.series["x"], c.series["x"])
+
+
+def test_stop_and_release_holds_then_releases() -> None:
+    path = Path.from_waypoints([(0.0, 0.0), (20.0, 0.0)], corner_radius=1.0)
+    params = GuidanceParams(policy="stop_and_release", hold_time=0.5, release_time=0.3)
+    state = initial_state(path, 1.0, 1.0)
+    # Walking fast away from the path with a strong push: no brake torque can turn it enough.
+    inputs = GuidanceInputs(1.0, 1.0, math.pi / 2, 6.0, 6.0, 3.0, 0.0)
+    holds = []
+    for _ in range(120):
+        state, out = guidance_step(params, WALKER, path, 0.01, state, inputs)
+        holds.append(out.hold)
+        assert 0.0 <= out.level_left <= 1.0 and 0.0 <= out.level_right <= 1.0
+    holds = np.array(holds)
+    assert holds[0]  # infeasible at once: hold
+    assert holds[:50].all()  # for hold_time = 0.5 s
+    assert not holds[50:80].any()  # then released for release_time = 0.3 s
+    assert holds[80]  # and held again
+
+
+def test_best_effort_never_holds() -> None:
+    path = Path.from_waypoints([(0.0, 0.0), (20.0, 0.0)], corner_radius=1.0)
+    state = initial_state(path, 1.0, 1.0)
+    inputs = GuidanceInputs(1.0, 1.0, math.pi / 2, 6.0, 6.0, 3.0, 0.0)
+    state, out = guidance_step(GuidanceParams(), WALKER, path, 0.01, state, inputs)
+    assert not out.hold and not out.feasible
+    # Best effort turns right (towards the path below): brake the right wheel fully.
+    assert out.level_right == pytest.approx(1.0)
+    assert out.level_left == pytest.approx(0.0)

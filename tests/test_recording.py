@@ -1,0 +1,253 @@
+"""Recordings: written from synthetic blocks, checked with ``rerun rrd verify`` and read back."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+from rerun.error_utils import RerunWarning
+
+from friwalk_mj.recording import REQUIRED_KEYS, Recorder
+
+RERUN = Path(sys.executable).with_name("rerun")
+DT = 0.01  # [s] control period of the synthetic runs
+
+# A floor, a chassis box with two handle sites, a wheel cylinder turned to the y axis, a caster
+# body with a sphere and a capsule stem, a mesh, and a collision-only geom (group 3) not to draw.
+# The chassis starts yawed: geometry must still come out in its own frame.
+TINY_WALKER = """
+<mujoco>
+  <compiler angle="radian"/>
+  <asset>
+    <mesh name="tetra" vertex="0 0 0  0.1 0 0  0 0.1 0  0 0 0.1"/>
+  </asset>
+  <worldbody>
+    <geom name="floor" type="plane" size="5 5 0.1"/>
+    <body name="chassis" pos="0 0 0.3" euler="0 0 0.7">
+      <freejoint/>
+      <geom name="frame" type="box" size="0.3 0.25 0.02"/>
+      <geom name="basket" type="mesh" mesh="tetra" pos="0.1 0 0.1"/>
+      <geom name="hidden" type="box" size="0.1 0.1 0.1" group="3"/>
+      <site name="handle_left" pos="-0.2 0.26 0.6"/>
+      <site name="handle_right" pos="-0.2 -0.26 0.6"/>
+      <body name="wheel_left" pos="-0.3 0.28 -0.2">
+        <joint type="hinge" axis="0 1 0"/>
+        <geom name="wheel_left" type="cylinder" size="0.1 0.02" euler="1.5707963 0 0"/>
+      </body>
+      <body name="caster" pos="0.3 0 -0.25">
+        <geom name="caster" type="sphere" size="0.05"/>
+        <geom name="stem" type="capsule" size="0.01 0.05" pos="0 0 0.1"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def model() -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_string(TINY_WALKER)
+
+
+def synthetic_series(n: int, *, guided: bool = True) -> dict[str, np.ndarray]:
+    """``n`` ticks of a walker driving along x with gently varying columns."""
+    t = DT * np.arange(n)
+    series = {key: np.sin(0.7 * t + i) for i, key in enumerate(REQUIRED_KEYS)}
+    series.update(
+        t=t,
+        x=0.8 * t,
+        y=0.1 * np.sin(t),
+        theta=0.1 * np.cos(t),
+        level_left=0.5 + 0.5 * np.sin(t),
+        level_right=0.5 - 0.5 * np.sin(t),
+        target_s=0.8 * t + 0.2,
+        infeasible=(np.sin(3 * t) > 0.9).astype(float),
+    )
+    if not guided:
+        for key in ("target_s", "target_l", "target_theta_tilde", "V_target", "V_d", "u_n_d"):
+            series[key] = np.full(n, math.nan)
+        series["u_tilde"] = np.full(n, math.nan)
+        series["f"] = np.full(n, math.nan)
+        series["infeasible"] = np.zeros(n)
+    return series
+
+
+def blocks(series: dict[str, np.ndarray], size: int) -> list[dict[str, np.ndarray]]:
+    n = len(series["t"])
+    return [{k: v[a : a + size] for k, v in series.items()} for a in range(0, n, size)]
+
+
+PATH_XY = np.column_stack((np.linspace(0.0, 30.0, 61), np.zeros(61)))
+
+
+def recorder(out: Path, **kwargs) -> Recorder:
+    return Recorder(out, recording_id="test", path_xy=PATH_XY, T_d=0.5, **kwargs)
+
+
+def verify(path: Path, *, footers: bool = True) -> subprocess.CompletedProcess[str]:
+    args = [str(RERUN), "rrd", "verify", str(path)]
+    if not footers:
+        args += ["--check-footers", "false"]
+    return subprocess.run(args, capture_output=True, text=True, timeout=60, check=False)
+
+
+def temporal(path: Path, entity: str) -> list[pa.RecordBatch]:
+    chunks = RrdReader(path).stream().to_chunks()
+    return [c.to_record_batch() for c in chunks if c.entity_path == entity and not c.is_static]
+
+
+def static(path: Path, entity: str) -> pa.RecordBatch:
+    chunks = RrdReader(path).stream().to_chunks()
+    found = [c.to_record_batch() for c in chunks if c.entity_path == entity and c.is_static]
+    assert len(found) == 1, f"{entity}: {len(found)} static chunks"
+    return found[0]
+
+
+def scalar_series(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """Times [s] and values of a scalar entity, in time order."""
+    batches = temporal(path, entity)
+    assert batches, f"no temporal data at {entity}"
+    t = np.concatenate([b.column("sim_time").cast(pa.int64()).to_numpy() for b in batches])
+    v = np.concatenate([b.column("Scalars:scalars").flatten().to_numpy() for b in batches])
+    order = np.argsort(t, kind="stable")
+    return 1e-9 * t[order], v[order]
+
+
+def test_recording_verifies_reads_back_and_is_cheap(tmp_path: Path, model: mujoco.MjModel) -> None:
+    out = tmp_path / "run.rrd"
+    n = 2500  # a 25 s run
+    series = synthetic_series(n)
+    rec = recorder(out, model=model)
+    elapsed = 0.0
+    for block in blocks(series, 250):
+        start = time.perf_counter()
+        rec.log_block(block)
+        elapsed += time.perf_counter() - start
+    rec.close()
+    print(f"log_block for {n} ticks: {1e3 * elapsed:.1f} ms")
+    assert elapsed < 2.0, f"recording {n} ticks took {elapsed:.2f} s"
+
+    result = verify(out)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+    t, level = scalar_series(out, "/brakes/left")
+    assert len(t) == n
+    np.testing.assert_allclose(t, series["t"], atol=1e-9)
+    np.testing.assert_array_equal(level, series["level_left"])
+    _, t_d = scalar_series(out, "/comfort/T_d")
+    np.testing.assert_array_equal(t_d, np.full(n, 0.5))
+
+    # Poses decimated to ~30 Hz (plus each block's last tick), not one per tick.
+    pose_batches = temporal(out, "/world/walker")
+    poses = sum(b.num_rows for b in pose_batches)
+    assert 25 * 30 <= poses <= 25 * 30 + 10 + 1
+    first = min(pose_batches, key=lambda b: b.column("sim_time")[0].value)
+    translation = first.column("Transform3D:translation")[0].values.flatten().to_numpy()
+    np.testing.assert_allclose(translation, [0.0, 0.0, 0.3], atol=1e-6)  # z: chassis height
+    quaternion = first.column("Transform3D:quaternion")[0].values.flatten().to_numpy()
+    np.testing.assert_allclose(quaternion, [0.0, 0.0, math.sin(0.05), math.cos(0.05)], atol=1e-6)
+
+    # Geometry: the visible geoms of the chassis and its descendants, in the chassis frame.
+    entities = {c.entity_path for c in RrdReader(out).stream().to_chunks()}
+    geoms = {e for e in entities if e.startswith("/world/walker/geometry/")}
+    expected = ("frame", "basket", "wheel_left", "caster", "stem")
+    assert geoms == {f"/world/walker/geometry/{g}" for g in expected}
+    wheel = static(out, "/world/walker/geometry/wheel_left")
+    centre = wheel.column("Cylinders3D:centers").flatten().flatten().to_numpy()
+    np.testing.assert_allclose(centre, [-0.3, 0.28, -0.2], atol=1e-9)
+    quat = wheel.column("Cylinders3D:quaternions").flatten().flatten().to_numpy()
+    half = math.sqrt(0.5)  # 90 degrees about x, as (x, y, z, w)
+    np.testing.assert_allclose(np.abs(quat), [half, 0.0, 0.0, half], atol=1e-6)
+    stem = static(out, "/world/walker/geometry/stem")
+    start = stem.column("Capsules3D:translations").flatten().flatten().to_numpy()
+    np.testing.assert_allclose(start, [0.3, 0.0, -0.2], atol=1e-9)  # Rerun's capsules start there
+    np.testing.assert_allclose(stem.column("Capsules3D:lengths").flatten().to_numpy(), [0.1])
+    handles = static(out, "/world/walker/handles").column("Arrows3D:origins")
+    origins = handles.flatten().flatten().to_numpy().reshape(-1, 3)
+    np.testing.assert_allclose(origins, [[-0.2, 0.26, 0.6], [-0.2, -0.26, 0.6]], atol=1e-9)
+
+
+def test_partial_run_is_readable(tmp_path: Path, model: mujoco.MjModel) -> None:
+    out = tmp_path / "partial.rrd"
+    first, *_ = blocks(synthetic_series(1000), 300)
+    rec = recorder(out, model=model)
+    rec.log_block(first)
+
+    # Still open, as after a crash: flushed data, no footer yet.
+    result = verify(out, footers=False)
+    assert result.returncode == 0, result.stdout + result.stderr
+    with pytest.warns(RerunWarning, match="no footer"):
+        t, _ = scalar_series(out, "/brakes/left")
+    assert len(t) == 300
+
+    rec.close()
+    rec.close()  # idempotent
+    result = verify(out)
+    assert result.returncode == 0, result.stdout + result.stderr
+    t, level = scalar_series(out, "/brakes/left")
+    assert len(t) == 300
+    np.testing.assert_array_equal(level, first["level_left"])
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.log_block(first)
+
+
+def test_nan_diagnostics_and_poses_do_not_crash(tmp_path: Path, model: mujoco.MjModel) -> None:
+    out = tmp_path / "unguided.rrd"
+    series = synthetic_series(400, guided=False)
+    series["x"][100:110] = math.nan  # a diverging plant: those poses are left out
+    with recorder(out, model=model) as rec:
+        for block in blocks(series, 150):
+            rec.log_block(block)
+    assert verify(out).returncode == 0
+    _, f = scalar_series(out, "/guidance/f")
+    assert len(f) == 400
+    assert np.all(np.isnan(f))
+    assert not temporal(out, "/world/target")
+
+
+def test_without_model_logs_a_placeholder(tmp_path: Path) -> None:
+    out = tmp_path / "nomodel.rrd"
+    with recorder(out) as rec:
+        rec.log_block(synthetic_series(120))
+    assert verify(out).returncode == 0
+    static(out, "/world/walker/geometry/placeholder")
+    t, _ = scalar_series(out, "/wheels/speed_right")
+    assert len(t) == 120
+
+
+def test_estimates_share_the_truth_plot(tmp_path: Path) -> None:
+    out = tmp_path / "est.rrd"
+    series = synthetic_series(200)
+    series["est_wheel_speed_left"] = series["wheel_speed_left"] + 0.01
+    series["est_v"] = np.ones(200)  # no truth plot: goes under estimates/
+    with recorder(out, estimate_keys=["est_wheel_speed_left"]) as rec:
+        for block in blocks(series, 64):
+            rec.log_block(block)
+    _, est = scalar_series(out, "/wheels/est_speed_left")
+    np.testing.assert_array_equal(est, series["est_wheel_speed_left"])
+    _, est_v = scalar_series(out, "/estimates/v")
+    assert len(est_v) == 200
+
+
+def test_bad_input_is_refused(tmp_path: Path, model: mujoco.MjModel) -> None:
+    with pytest.raises(ValueError, match="chassis"):
+        recorder(tmp_path / "a.rrd", model=model, walker_body="frame")
+    with pytest.raises(ValueError, match="nothing to record"):
+        recorder(None)
+    with recorder(tmp_path / "b.rrd") as rec:
+        series = synthetic_series(100)
+        with pytest.raises(KeyError, match="force_left"):
+            rec.log_block({k: v for k, v in series.items() if k != "force_left"})
+        with pytest.raises(ValueError, match="shape"):
+            rec.log_block({**series, "V": series["V"][:-1]})
+        rec.log_block(series)
+        with pytest.raises(ValueError, match="backwards"):
+            rec.log_block(series)
