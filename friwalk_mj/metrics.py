@@ -14,6 +14,27 @@ import numpy as np
 # A brake counts as active above 1 % of its full level: below that the torque (at most
 # 0.01 * b_max * wheel speed, ~6 mN m at walking speed) is far under what a hand can feel.
 BRAKE_ACTIVE_LEVEL = 0.01
+# Yaw jerk is differentiated over 0.1 s: what a hand feels (human tactile bandwidth for
+# whole-arm loads is a few hertz), not the 100 Hz ripple of a 10 ms zero-order hold.
+JERK_WINDOW = 0.1
+
+
+def longest_run(mask: np.ndarray) -> int:
+    """Length of the longest run of True in a boolean array."""
+    if not mask.any():
+        return 0
+    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return int((edges[1::2] - edges[::2]).max())
+
+
+def yaw_jerk(omega: np.ndarray, dt: float, window: float = JERK_WINDOW) -> np.ndarray:
+    """omega'' [rad/s^3]: second difference of omega with a step of ``window`` (whole ticks)."""
+    step = max(1, round(window / dt))
+    if len(omega) < 2 * step + 1:
+        return np.zeros(0)
+    h = step * dt
+    return (omega[2 * step :] - 2.0 * omega[step:-step] + omega[: -2 * step]) / (h * h)
 
 
 def compute_metrics(
@@ -36,7 +57,13 @@ def compute_metrics(
     in the brakes); ``human_work_J`` = integral of (tau_h_l a_l' + tau_h_r a_r') dt;
     ``brake_active_fraction`` = share of ticks with either level > 1 % or the holding brake on;
     ``brake_interventions`` = number of inactive-to-active transitions; ``transient_end_s`` =
-    first time V <= T_d; ``fraction_V_below_Td`` = share of ticks after it with V <= T_d.
+    first time V <= T_d; ``fraction_V_below_Td`` = share of ticks after it with V <= T_d;
+    ``mean_abs_lateral_error_after_transient_m`` = mean |l| from then on.
+
+    Comfort: ``peak_yaw_jerk_rad_s3`` and ``rms_yaw_jerk_rad_s3`` = the largest and RMS yaw jerk
+    d^3 psi/dt^3 = omega'' [rad/s^3], from second differences of the yaw rate over
+    ``JERK_WINDOW`` (the hands feel it as a sideways jerk |x_h| omega'' at the handles);
+    ``longest_braking_s`` = the longest run of consecutive ticks with a brake active [s].
     """
     t = series["t"]
     n = len(t)
@@ -51,6 +78,7 @@ def compute_metrics(
     )
     rising = int(np.count_nonzero(active[1:] & ~active[:-1]) + (1 if n and active[0] else 0))
     abs_l = np.abs(series["l"])
+    jerk = yaw_jerk(series["omega"], dt)
     V = series["V"]
     below = np.flatnonzero(V <= T_d)
     if below.size:
@@ -59,13 +87,15 @@ def compute_metrics(
         after = V[k0:]
         max_V_after = float(after.max())
         fraction_below = float(np.mean(after <= T_d))
+        mean_l_after = float(abs_l[k0:].mean())
     else:
-        transient_end = max_V_after = fraction_below = None
+        transient_end = max_V_after = fraction_below = mean_l_after = None
     return {
         "completed": completion_time is not None,
         "completion_time_s": completion_time,
         "max_abs_lateral_error_m": float(abs_l.max()) if n else 0.0,
         "mean_abs_lateral_error_m": float(abs_l.mean()) if n else 0.0,
+        "mean_abs_lateral_error_after_transient_m": mean_l_after,
         "transient_end_s": transient_end,
         "max_V_after_transient": max_V_after,
         "fraction_V_below_Td": fraction_below,
@@ -74,6 +104,9 @@ def compute_metrics(
         "brake_interventions": rising,
         "infeasible_fraction": float(np.mean(series["infeasible"] > 0.5)) if n else 0.0,
         "human_work_J": float(human_power.sum() * dt),
+        "longest_braking_s": longest_run(active) * dt,
+        "peak_yaw_jerk_rad_s3": float(np.abs(jerk).max()) if jerk.size else 0.0,
+        "rms_yaw_jerk_rad_s3": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
         "max_lateral_slip_m_s": float(np.abs(series["lateral_slip"]).max()) if n else 0.0,
         "sim_time_s": sim_time,
         "wall_time_s": wall_time,

@@ -1,0 +1,293 @@
+"""The MuJoCo walker as a :class:`~friwalk_mj.plant.Plant`.
+
+Inputs are held over a control period and the physics is stepped in MuJoCo's C loop
+(``mj_step(model, data, nstep=n)``); Python work is done once per ``advance`` call, not per step.
+
+Frames: the reference point is the rear-axle mid-point, which is the chassis body origin (site
+``axle_mid``); body frame x forward, y left. Handle forces are given in the body frame and are
+turned into world forces once per ``advance`` call with the chassis orientation at its start
+(at omega = 1 rad/s and 10 ms periods the force direction lags by at most 0.01 rad).
+
+Holding brake: a joint equality lock per rear wheel (``hold_left``/``hold_right``), engaged by
+``BrakeCommand.hold`` at the wheel's current angle and released when ``hold`` is false. It
+holds at any torque (a parking brake, not a Coulomb brake): engaging it on a rolling wheel stops
+the wheel within a few milliseconds (constraint time constant 5 ms).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
+from friwalk_mj import model as names
+from friwalk_mj.model import load_model, tip_over_angle, walker_params_from_model
+from friwalk_mj.plant import BrakeCommand, GroundTruth, HandleForces, Pose
+from models import SCENE_XML
+
+
+class PhysicsError(RuntimeError):
+    """The simulation raised a MuJoCo warning or reached a non-finite state."""
+
+
+class MujocoPlant:
+    """The walker of ``models/scene.xml`` behind the :class:`~friwalk_mj.plant.Plant` protocol.
+
+    ``model`` and ``data`` are exposed for read-only use (logging, sensors); write inputs only
+    through :meth:`set_brakes` and :meth:`apply_handle_forces`.
+    """
+
+    def __init__(self, model_path: Path | None = None) -> None:
+        obj = mujoco.mjtObj
+        self._model = load_model(SCENE_XML if model_path is None else model_path)
+        # Fail loudly instead of MuJoCo's silent reset to qpos0 on a NaN or huge state.
+        self._model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+        self._data = mujoco.MjData(self._model)
+        self._params = walker_params_from_model(self._model)
+        self._tip_angle = tip_over_angle(self._model)
+        self._cos_tip = math.cos(self._tip_angle)
+
+        def ident(kind: mujoco.mjtObj, name: str) -> int:
+            index = mujoco.mj_name2id(self._model, kind, name)
+            if index < 0:
+                raise ValueError(f"model has no {kind.name} named {name!r}")
+            return index
+
+        m, d = self._model, self._data
+        self._chassis = ident(obj.mjOBJ_BODY, names.CHASSIS_BODY)
+        self._home = ident(obj.mjOBJ_KEY, names.HOME_KEYFRAME)
+        self._axle_site = ident(obj.mjOBJ_SITE, names.AXLE_MID_SITE)
+        if m.site_bodyid[self._axle_site] != self._chassis or np.any(m.site_pos[self._axle_site]):
+            raise ValueError(f"site {names.AXLE_MID_SITE!r} must be at the chassis body origin")
+        self._handle_sites = (
+            ident(obj.mjOBJ_SITE, names.HANDLE_SITE_LEFT),
+            ident(obj.mjOBJ_SITE, names.HANDLE_SITE_RIGHT),
+        )
+        self._brakes = (
+            ident(obj.mjOBJ_ACTUATOR, names.BRAKE_ACTUATOR_LEFT),
+            ident(obj.mjOBJ_ACTUATOR, names.BRAKE_ACTUATOR_RIGHT),
+        )
+        self._holds = (
+            ident(obj.mjOBJ_EQUALITY, names.HOLD_EQUALITY_LEFT),
+            ident(obj.mjOBJ_EQUALITY, names.HOLD_EQUALITY_RIGHT),
+        )
+        wheel_joints = (
+            ident(obj.mjOBJ_JOINT, names.REAR_WHEEL_JOINT_LEFT),
+            ident(obj.mjOBJ_JOINT, names.REAR_WHEEL_JOINT_RIGHT),
+        )
+        for hold, joint in zip(self._holds, wheel_joints, strict=True):
+            if (
+                int(m.eq_type[hold]) != int(mujoco.mjtEq.mjEQ_JOINT)
+                or int(m.eq_obj1id[hold]) != joint
+            ):
+                raise ValueError(f"equality {m.equality(hold).name!r} must lock its rear wheel")
+        self._wheel_qpos0 = tuple(float(m.qpos0[m.jnt_qposadr[j]]) for j in wheel_joints)
+
+        # Views into data (stable for the life of data), read with float(view[0]).
+        root = d.joint(names.ROOT_JOINT)
+        self._root_qpos = root.qpos  # x, y, z, qw, qx, qy, qz (world)
+        left, right = d.joint(names.REAR_WHEEL_JOINT_LEFT), d.joint(names.REAR_WHEEL_JOINT_RIGHT)
+        self._wheel_qpos = (left.qpos, right.qpos)
+        self._wheel_qvel = (left.qvel, right.qvel)
+        self._chassis_xmat = d.xmat[self._chassis]
+        self._handle_xpos = tuple(d.site_xpos[s] for s in self._handle_sites)
+        self._warnings = d.warning.number
+
+        self._force = np.zeros(3)
+        self._zero3 = np.zeros(3)
+        self._vel6 = np.zeros(6)
+        self._home_quat = np.zeros(4)
+        self._quat = np.zeros(4)
+        self._forces = HandleForces()
+        self._tau_h = (0.0, 0.0)
+        self._hold = False
+        self._fresh = False
+        self.reset(Pose(0.0, 0.0, 0.0))
+
+    @property
+    def params(self) -> WalkerParams:
+        """Walker parameters read from the compiled model (see ``walker_params_from_model``)."""
+        return self._params
+
+    @property
+    def physics_step(self) -> float:
+        """MuJoCo timestep [s]."""
+        return float(self._model.opt.timestep)
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The compiled model (this plant's own copy)."""
+        return self._model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The simulation state (this plant's own).
+
+        After ``advance`` its derived fields (xpos, sensordata, actuator_force) describe the state
+        one physics step earlier, as ``mj_step`` leaves them; after ``truth`` the current one.
+        """
+        return self._data
+
+    def reset(self, pose: Pose) -> None:
+        """Home keyframe (at rest, wheels on the floor, all joints zero), moved to ``pose``.
+
+        The chassis orientation is q = q_z(theta) * q_home (yaw about world z on top of the
+        settled home pitch); its origin, the axle mid-point, is put at (x, y) at home height.
+        Time, inputs and warning counters are zero and the holding brakes released.
+        """
+        m, d = self._model, self._data
+        mujoco.mj_resetDataKeyframe(m, d, self._home)
+        self._home_quat[:] = self._root_qpos[3:7]
+        yaw = np.array([math.cos(pose.theta / 2.0), 0.0, 0.0, math.sin(pose.theta / 2.0)])
+        mujoco.mju_mulQuat(self._quat, yaw, self._home_quat)
+        self._root_qpos[0] = pose.x
+        self._root_qpos[1] = pose.y
+        self._root_qpos[3:7] = self._quat
+        for hold in self._holds:
+            d.eq_active[hold] = 0
+        self._hold = False
+        self._forces = HandleForces()
+        self._tau_h = (0.0, 0.0)
+        mujoco.mj_forward(m, d)
+        self._fresh = True
+
+    def set_brakes(self, command: BrakeCommand) -> None:
+        """Brake levels as damper controls (ctrl = b^b / b_max); ``hold`` engages the locks.
+
+        A lock engages at the wheel's current angle alpha: eq_data[0] = alpha - alpha_0, so that
+        the constraint alpha - alpha_0 = eq_data[0] holds the wheel where it is.
+        """
+        d = self._data
+        d.ctrl[self._brakes[0]] = command.level_left
+        d.ctrl[self._brakes[1]] = command.level_right
+        if command.hold and not self._hold:
+            for hold, qpos, qpos0 in zip(
+                self._holds, self._wheel_qpos, self._wheel_qpos0, strict=True
+            ):
+                self._model.eq_data[hold, 0] = float(qpos[0]) - qpos0
+                d.eq_active[hold] = 1
+        elif self._hold and not command.hold:
+            for hold in self._holds:
+                d.eq_active[hold] = 0
+        self._hold = command.hold
+
+    def apply_handle_forces(self, forces: HandleForces) -> None:
+        """Hold the person's body-frame handle forces (F_x, F_y) [N] until the next call."""
+        self._forces = forces
+        self._tau_h = handle_forces_to_wheel_torques(forces.left, forces.right, self._params)
+
+    def advance(self, n_steps: int) -> None:
+        """Step ``n_steps`` physics steps in MuJoCo's C loop with the held inputs.
+
+        The body-frame handle forces F_b become world forces F_w = R F_b at the handle sites,
+        from the kinematics of the current state, and enter as the generalised force
+        qfrc_applied = J_p^T F_w (``mj_applyFT``), constant over the call.
+
+        Raises:
+            PhysicsError: on any MuJoCo warning (e.g. NaN or huge qpos/qvel/qacc), a
+                non-finite state, or a chassis tilted beyond the static tip-over angle
+                (``tip_over_angle``; the walker has fallen), naming the simulated time and what.
+        """
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        m, d = self._model, self._data
+        t_start = d.time
+        # Kinematics of the current state (after mj_step, xpos/xmat lag by one step); this
+        # makes the applied force independent of whether truth() was called in between.
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        d.qfrc_applied.fill(0.0)
+        rot = self._chassis_xmat
+        r00, r01, r10, r11, r20, r21 = rot[0], rot[1], rot[3], rot[4], rot[6], rot[7]
+        force = self._force
+        for (f_x, f_y), point in zip(
+            (self._forces.left, self._forces.right), self._handle_xpos, strict=True
+        ):
+            if f_x == 0.0 and f_y == 0.0:
+                continue
+            force[0] = r00 * f_x + r01 * f_y
+            force[1] = r10 * f_x + r11 * f_y
+            force[2] = r20 * f_x + r21 * f_y
+            mujoco.mj_applyFT(m, d, force, self._zero3, point, self._chassis, d.qfrc_applied)
+        mujoco.mj_step(m, d, nstep=n_steps)
+        self._fresh = False
+        self._check(t_start)
+
+    def _check(self, t_start: float) -> None:
+        d = self._data
+        if self._warnings.any():
+            raised = [
+                f"{mujoco.mjtWarning(i).name} x{int(n)} (index {int(d.warning.lastinfo[i])}: "
+                f"{mujoco.mju_warningText(i, int(d.warning.lastinfo[i]))})"
+                for i, n in enumerate(self._warnings)
+                if n
+            ]
+            raise PhysicsError(
+                f"MuJoCo warning between t = {t_start:.4f} s and t = {d.time:.4f} s: "
+                + "; ".join(raised)
+            )
+        if not math.isfinite(float(np.dot(d.qpos, d.qpos)) + float(np.dot(d.qvel, d.qvel))):
+            bad = [
+                f"{field}[{i}]"
+                for field, values in (("qpos", d.qpos), ("qvel", d.qvel))
+                for i in np.flatnonzero(~np.isfinite(values))
+            ]
+            raise PhysicsError(f"non-finite state at t = {d.time:.4f} s: {', '.join(bad)}")
+        # R_zz = cos(tilt) of the chassis (kinematics of the last step's start).
+        if self._chassis_xmat[8] < self._cos_tip:
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(self._chassis_xmat[8])))))
+            raise PhysicsError(
+                f"walker tipped over between t = {t_start:.4f} s and t = {d.time:.4f} s: "
+                f"tilt {tilt:.1f} deg beyond the static tip-over angle "
+                f"{math.degrees(self._tip_angle):.1f} deg"
+            )
+
+    def truth(self) -> GroundTruth:
+        """The state at ``data.time``, copied.
+
+        Pose of the ``axle_mid`` site: x, y [m] and theta = atan2(R_10, R_00), the heading of the
+        body x axis, wrapped to (-pi, pi] [rad]. v, lateral_slip: world velocity of the site
+        (``mj_objectVelocity``, world orientation) projected on the heading (cos theta, sin theta)
+        and on its left normal [m/s]; omega: world-z angular velocity [rad/s]. tau_h from the
+        held handle forces by the spec 2.3 map. tau_b = damper ``actuator_force`` plus, while
+        held, the lock's constraint force efc_force on the wheel dof (the joint lock's Jacobian
+        row is +1 on that dof, so the force is the torque) [N m].
+        """
+        m, d = self._model, self._data
+        if not self._fresh:
+            # Derived fields of the current state (mj_step leaves them one step behind).
+            mujoco.mj_forward(m, d)
+            self._fresh = True
+            self._check(d.time)
+        vel = self._vel6
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._axle_site, vel, 0)
+        xmat = d.site_xmat[self._axle_site]
+        theta = math.atan2(float(xmat[3]), float(xmat[0]))
+        c, s = math.cos(theta), math.sin(theta)
+        v_x, v_y = float(vel[3]), float(vel[4])
+        position = d.site_xpos[self._axle_site]
+        tau_b = [float(d.actuator_force[a]) for a in self._brakes]
+        if self._hold:
+            # Equality rows come first in the efc arrays; d.ne counts them.
+            for row in range(d.ne):
+                for side, hold in enumerate(self._holds):
+                    if int(d.efc_id[row]) == hold:
+                        tau_b[side] += float(d.efc_force[row])
+        return GroundTruth(
+            t=float(d.time),
+            pose=Pose(float(position[0]), float(position[1]), theta),
+            v=c * v_x + s * v_y,
+            omega=float(vel[2]),
+            wheel_angle_left=float(self._wheel_qpos[0][0]),
+            wheel_angle_right=float(self._wheel_qpos[1][0]),
+            wheel_speed_left=float(self._wheel_qvel[0][0]),
+            wheel_speed_right=float(self._wheel_qvel[1][0]),
+            tau_h_left=self._tau_h[0],
+            tau_h_right=self._tau_h[1],
+            tau_b_left=tau_b[0],
+            tau_b_right=tau_b[1],
+            lateral_slip=-s * v_x + c * v_y,
+        )

@@ -1,0 +1,299 @@
+"""The MuJoCo walker behind the Plant protocol: frames, tiny physics, brakes, failure modes."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.optimize import fsolve
+
+from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
+from friwalk_mj import model as names
+from friwalk_mj.model import load_model, walker_params_from_model
+from friwalk_mj.mujoco_plant import MujocoPlant, PhysicsError
+from friwalk_mj.plant import BrakeCommand, HandleForces, Plant, Pose
+
+STEPS_PER_PERIOD = 5  # 10 ms control period at the model's 2 ms step
+PUSH = 5.0  # forward force per handle [N]: steady 0.5 m/s, well inside traction and tipping limits
+
+
+@pytest.fixture
+def mujoco_log() -> Iterator[list[str]]:
+    """Collect MuJoCo's own warning messages (and keep them out of MUJOCO_LOG.TXT)."""
+    messages: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)
+    try:
+        yield messages
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+@pytest.fixture
+def plant() -> MujocoPlant:
+    return MujocoPlant()
+
+
+def roll(plant: MujocoPlant, seconds: float) -> None:
+    for _ in range(round(seconds / (plant.physics_step * STEPS_PER_PERIOD))):
+        plant.advance(STEPS_PER_PERIOD)
+
+
+def push(plant: MujocoPlant, left: float = PUSH, right: float = PUSH) -> None:
+    plant.apply_handle_forces(HandleForces((left, 0.0), (right, 0.0)))
+
+
+def wheel_centre_slip(plant: MujocoPlant) -> list[float]:
+    """1 - (wheel centre speed along body x) / (r * wheel speed), from MuJoCo directly."""
+    plant.truth()  # brings the derived fields up to the current state
+    m, d = plant.model, plant.data
+    heading = d.xmat[m.body(names.CHASSIS_BODY).id].reshape(3, 3)[:, 0]
+    slips = []
+    for body, joint in (
+        (names.REAR_WHEEL_BODY_LEFT, names.REAR_WHEEL_JOINT_LEFT),
+        (names.REAR_WHEEL_BODY_RIGHT, names.REAR_WHEEL_JOINT_RIGHT),
+    ):
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, m.body(body).id, vel, 0)
+        slips.append(
+            1.0 - float(heading @ vel[3:]) / (plant.params.r * float(d.joint(joint).qvel[0]))
+        )
+    return slips
+
+
+def test_is_a_plant_with_model_parameters(plant: MujocoPlant) -> None:
+    assert isinstance(plant, Plant)
+    assert plant.params == walker_params_from_model(load_model())
+    assert plant.physics_step == 0.002
+    assert round(0.01 / plant.physics_step) == STEPS_PER_PERIOD
+
+
+def test_reset_places_the_walker_at_rest_at_the_pose(plant: MujocoPlant) -> None:
+    push(plant)
+    plant.set_brakes(BrakeCommand(0.5, 0.5, hold=True))
+    roll(plant, 0.2)
+    pose = Pose(1.5, -2.0, 2.5)
+    plant.reset(pose)
+    truth = plant.truth()
+    assert truth.t == 0.0
+    assert (truth.pose.x, truth.pose.y) == pytest.approx((pose.x, pose.y), abs=1e-12)
+    assert truth.pose.theta == pytest.approx(pose.theta, abs=1e-12)
+    assert truth.v == truth.omega == truth.tau_h_left == truth.tau_b_right == 0.0
+    assert not plant.data.eq_active.any() and not plant.data.ctrl.any()
+    roll(plant, 0.5)
+    rested = plant.truth()
+    assert math.dist((rested.pose.x, rested.pose.y), (pose.x, pose.y)) < 1e-6
+    assert abs(rested.pose.theta - pose.theta) < 1e-6
+
+
+def test_handle_torques_are_the_spec_map(plant: MujocoPlant) -> None:
+    forces = HandleForces((3.0, 1.0), (-2.0, 0.5))
+    plant.apply_handle_forces(forces)
+    truth = plant.truth()
+    expected = handle_forces_to_wheel_torques(forces.left, forces.right, plant.params)
+    assert (truth.tau_h_left, truth.tau_h_right) == expected
+
+
+def test_forward_push_rolls_straight_at_the_ideal_speed(plant: MujocoPlant) -> None:
+    """Equal pushes on a mirror-symmetric walker: any drift is round-off, bounded at 1e-6.
+
+    Ideal unicycle (spec 2.1, casters neglected), tau_h = r F per wheel:
+    m v' = (tau_r + tau_l) / r = 2 F - 2 b_w v / r^2, so v(t) = v_ss (1 - exp(-t / tau)), v_ss = F r^2 / b_w,
+    tau = m r^2 / (2 b_w). The caster wheels' spin inertia (about 1 % of m) is the difference.
+    """
+    theta = 0.7
+    plant.reset(Pose(1.0, 2.0, theta))
+    push(plant)
+    p: WalkerParams = plant.params
+    v_ss = PUSH * p.r**2 / p.b_w
+    tau = p.m * p.r**2 / (2.0 * p.b_w)
+    roll(plant, 1.0)
+    truth = plant.truth()
+    assert truth.v == pytest.approx(v_ss * (1.0 - math.exp(-truth.t / tau)), rel=0.01)
+    roll(plant, 2.0)
+    truth = plant.truth()
+    along = (truth.pose.x - 1.0) * math.cos(theta) + (truth.pose.y - 2.0) * math.sin(theta)
+    across = -(truth.pose.x - 1.0) * math.sin(theta) + (truth.pose.y - 2.0) * math.cos(theta)
+    assert along > 1.0
+    assert abs(across) < 1e-6
+    assert abs(truth.pose.theta - theta) < 1e-6
+    assert abs(truth.omega) < 1e-6 and abs(truth.lateral_slip) < 1e-6
+    # Wheel angles are positive when rolling forward (hinge axis +y).
+    assert truth.wheel_angle_left > 0.0 and truth.wheel_speed_right > 0.0
+    assert truth.wheel_angle_left == pytest.approx(truth.wheel_angle_right, abs=1e-9)
+
+
+def test_rear_wheels_roll_without_slip(plant: MujocoPlant) -> None:
+    """Wheel-centre speed against r * wheel speed, rolling straight and in a braked turn.
+
+    The residual (about -0.03 %) is the contact penetration: the rolling radius is r - 0.13 mm.
+    """
+    push(plant)
+    roll(plant, 1.5)
+    assert max(abs(s) for s in wheel_centre_slip(plant)) < 1e-3
+    plant.set_brakes(BrakeCommand(1.0, 0.2))
+    worst = 0.0
+    for _ in range(100):
+        plant.advance(STEPS_PER_PERIOD)
+        worst = max(worst, *(abs(s) for s in wheel_centre_slip(plant)))
+    assert worst < 3e-3  # transient peak on braking; steady values are below 5e-4
+    assert max(abs(s) for s in wheel_centre_slip(plant)) < 1e-3
+    truth = plant.truth()
+    v = plant.params.r * (truth.wheel_speed_left + truth.wheel_speed_right) / 2.0
+    omega = plant.params.r * (truth.wheel_speed_right - truth.wheel_speed_left) / plant.params.d
+    assert truth.v == pytest.approx(v, rel=1e-3)
+    assert truth.omega == pytest.approx(omega, rel=2e-3)
+
+
+def test_damper_torque_is_minus_kv_ctrl_wheel_speed(plant: MujocoPlant) -> None:
+    push(plant)
+    roll(plant, 0.5)
+    levels = (0.3, 0.8)
+    plant.set_brakes(BrakeCommand(*levels))
+    roll(plant, 0.3)
+    truth = plant.truth()
+    b_max = plant.params.b_max
+    assert truth.wheel_speed_left > 1.0
+    assert truth.tau_b_left == pytest.approx(-b_max * levels[0] * truth.wheel_speed_left, rel=1e-12)
+    assert truth.tau_b_right == pytest.approx(
+        -b_max * levels[1] * truth.wheel_speed_right, rel=1e-12
+    )
+    brake = plant.model.actuator(names.BRAKE_ACTUATOR_LEFT).id
+    assert float(plant.data.actuator_force[brake]) == truth.tau_b_left
+
+
+def _ideal_steady_turn(p: WalkerParams, levels: tuple[float, float]) -> tuple[float, float]:
+    """(v, omega) at rest of spec 2.1 with CoM offset: F + m_body a w^2 = 0, N - m_body a v w = 0."""
+
+    def residual(x: np.ndarray) -> list[float]:
+        v, w = x
+        speed_l, speed_r = (v - w * p.d / 2) / p.r, (v + w * p.d / 2) / p.r
+        tau_l = p.r * PUSH - (p.b_w + levels[0] * p.b_max) * speed_l
+        tau_r = p.r * PUSH - (p.b_w + levels[1] * p.b_max) * speed_r
+        force, moment = (tau_r + tau_l) / p.r, (tau_r - tau_l) * p.d / (2 * p.r)
+        return [force + p.m_body * p.a * w * w, moment - p.m_body * p.a * v * w]
+
+    v, w = fsolve(residual, [0.3, 0.3])
+    return float(v), float(w)
+
+
+def test_braking_the_left_wheel_turns_left_as_the_ideal_model(plant: MujocoPlant) -> None:
+    """Steady braked turn against spec 2.1 with the CoM offset terms, within 5 %.
+
+    The rest is caster side forces (the ideal model neglects them); mirror braking must give the
+    mirror turn to round-off.
+    """
+    omegas = []
+    for levels in ((1.0, 0.0), (0.0, 1.0)):
+        plant.reset(Pose(0.0, 0.0, 0.0))
+        push(plant)
+        roll(plant, 1.0)
+        plant.set_brakes(BrakeCommand(*levels))
+        roll(plant, 3.0)
+        truth = plant.truth()
+        omegas.append(truth.omega)
+        v_ideal, omega_ideal = _ideal_steady_turn(plant.params, levels)
+        assert truth.v == pytest.approx(v_ideal, rel=0.05)
+        assert truth.omega == pytest.approx(omega_ideal, rel=0.05)
+    assert omegas[0] > 0.2
+    assert omegas[1] == pytest.approx(-omegas[0], rel=1e-6)
+
+
+def test_holding_brake_holds_against_a_push_and_releases(plant: MujocoPlant) -> None:
+    """20 N forward at the handles on locked wheels: the walker creeps only by contact softness.
+
+    Measured creep 0.16 mm/s (friction creep of the soft rear contacts at impratio 10); the
+    bound is 0.5 mm/s. tau_b includes the lock's torque, which balances tau_h at rest.
+    """
+    plant.set_brakes(BrakeCommand(hold=True))
+    push(plant, 10.0, 10.0)
+    roll(plant, 0.5)
+    start = plant.truth()
+    roll(plant, 1.0)
+    held = plant.truth()
+    creep = math.dist((held.pose.x, held.pose.y), (start.pose.x, start.pose.y)) / (held.t - start.t)
+    assert creep < 5e-4
+    assert abs(held.wheel_speed_left) < 1e-6 and abs(held.wheel_speed_right) < 1e-6
+    assert held.tau_b_left == pytest.approx(-held.tau_h_left, rel=0.01)
+    assert held.tau_b_right == pytest.approx(-held.tau_h_right, rel=0.01)
+    plant.set_brakes(BrakeCommand())
+    roll(plant, 0.5)
+    released = plant.truth()
+    assert released.v > 0.3 and released.tau_b_left == 0.0
+
+
+def test_holding_brake_stops_a_rolling_walker(plant: MujocoPlant) -> None:
+    push(plant)
+    roll(plant, 1.5)
+    plant.set_brakes(BrakeCommand(hold=True))
+    roll(plant, 0.3)
+    truth = plant.truth()
+    assert abs(truth.wheel_speed_left) < 1e-3 and abs(truth.wheel_speed_right) < 1e-3
+    assert abs(truth.v) < 1e-3
+
+
+def test_casters_realign_from_nearly_reversed(plant: MujocoPlant) -> None:
+    data = plant.data
+    data.joint(names.CASTER_SWIVEL_JOINT_LEFT).qpos[0] = 2.8
+    data.joint(names.CASTER_SWIVEL_JOINT_RIGHT).qpos[0] = -2.8
+    push(plant)
+    roll(plant, 1.5)
+    for joint in (names.CASTER_SWIVEL_JOINT_LEFT, names.CASTER_SWIVEL_JOINT_RIGHT):
+        assert abs(float(data.joint(joint).qpos[0])) < 0.01
+    assert abs(plant.truth().pose.theta) < 1e-6
+
+
+def test_truth_does_not_perturb_the_simulation() -> None:
+    """truth() refreshes derived fields only: the trajectory is bit-identical with or without it."""
+    observed, blind = MujocoPlant(), MujocoPlant()
+    for run in (observed, blind):
+        run.reset(Pose(0.3, -0.2, 0.4))
+        push(run, 6.0, 4.0)
+        run.set_brakes(BrakeCommand(0.2, 0.6))
+    for _ in range(100):
+        observed.advance(STEPS_PER_PERIOD)
+        observed.truth()
+        blind.advance(STEPS_PER_PERIOD)
+    np.testing.assert_array_equal(observed.data.qpos, blind.data.qpos)
+    np.testing.assert_array_equal(observed.data.qvel, blind.data.qvel)
+
+
+def test_nan_force_raises_physics_error_naming_the_time(
+    plant: MujocoPlant, mujoco_log: list[str]
+) -> None:
+    roll(plant, 0.1)
+    plant.apply_handle_forces(HandleForces((math.nan, 0.0), (0.0, 0.0)))
+    with pytest.raises(PhysicsError, match=r"t = 0\.1000 s.*mjWARN_BAD"):
+        plant.advance(STEPS_PER_PERIOD)
+    assert mujoco_log
+    with pytest.raises(PhysicsError):  # stays failed until reset
+        plant.advance(STEPS_PER_PERIOD)
+    plant.reset(Pose(0.0, 0.0, 0.0))
+    plant.advance(STEPS_PER_PERIOD)
+
+
+def test_exploding_state_raises_physics_error(plant: MujocoPlant, mujoco_log: list[str]) -> None:
+    roll(plant, 0.2)
+    plant.data.joint(names.REAR_WHEEL_JOINT_LEFT).qvel[0] = 1e12
+    with pytest.raises(PhysicsError, match=r"t = 0\.2000 s.*mjWARN_BADQVEL"):
+        plant.advance(STEPS_PER_PERIOD)
+    assert mujoco_log
+
+
+def test_tipping_over_raises_physics_error(plant: MujocoPlant) -> None:
+    """A 20 N pull at the handles exceeds the backward tip limit m g a / h = 16 N (README)."""
+    plant.apply_handle_forces(HandleForces((-10.0, 0.0), (-10.0, 0.0)))
+    with pytest.raises(PhysicsError, match="tipped over"):
+        roll(plant, 3.0)
+    plant.reset(Pose(0.0, 0.0, 0.0))
+    plant.apply_handle_forces(HandleForces((-7.0, 0.0), (-7.0, 0.0)))
+    roll(plant, 1.0)
+    assert plant.truth().v < -0.3
+
+
+def test_advance_rejects_non_positive_step_counts(plant: MujocoPlant) -> None:
+    with pytest.raises(ValueError, match="n_steps"):
+        plant.advance(0)
