@@ -10,9 +10,12 @@ rollator pushing forces are tens of newtons). The person perceives the true walk
   anticipate the brakes (they are the guidance's suggestion, which the person yields to).
   Two sinusoids in quadrature of ``disturbance_amplitude`` [N m] are added to the wheel torques.
 - ``uncooperative`` (the paper's Fig. 8): regulates its speed like the cooperative person but
-  does not steer towards the path; instead it pushes a turning torque away from it,
-  u_n^h = sigma A (1 - cos(2 pi f t)) / 2, sigma = +1 on the left of the path (l >= 0) and -1 on
-  the right, so the push always diverges and its magnitude oscillates between 0 and A.
+  wants to walk away from the path, at ``divergence_angle`` to it on the side it is on
+  (sigma = +1 left of the path, l >= 0, else -1). It steers towards that heading with its own
+  gains, omega_goal = k3 wrap(theta_d(s) + sigma psi - theta), u_n^h = -k4 (omega - omega_goal)/a_n,
+  and pushes that turning torque as hard as it can up to a bound that swings sinusoidally,
+  |u_n^h| <= A (3 + sin(2 pi f t)) / 4, i.e. between A/2 and A. Unguided, it leaves the path for
+  good along a straight line; guided, the brakes must out-torque a push of up to A.
 - ``steady``: a constant forward force on each handle (for tests).
 """
 
@@ -25,7 +28,7 @@ from typing import Literal
 import numpy as np
 
 from controllers.following import FollowingGains, FollowingInputs, follow
-from controllers.path import Path
+from controllers.path import Path, wrap_angle
 from controllers.walker import WalkerParams, wheel_torques_to_handle_forces
 from friwalk_mj.plant import GroundTruth, HandleForces
 
@@ -49,7 +52,8 @@ class PersonParams:
         disturbance_amplitude: cooperative: amplitude of the quadrature sinusoids [N m].
         disturbance_frequency: their frequency [Hz].
         push_amplitude: uncooperative: largest turning torque away from the path A [N m].
-        push_frequency: uncooperative: frequency f of the push [Hz].
+        push_frequency: uncooperative: frequency f of the push bound's swing [Hz].
+        divergence_angle: uncooperative: the heading it wants, relative to the path [rad].
         steady_force: steady: forward force on each handle [N].
         push_max: largest forward force per handle [N].
         pull_max: largest backward force per handle [N].
@@ -61,6 +65,7 @@ class PersonParams:
     disturbance_frequency: float = 0.5
     push_amplitude: float = 0.3
     push_frequency: float = 0.1
+    divergence_angle: float = math.pi / 4
     steady_force: float = 5.0
     push_max: float = 40.0
     pull_max: float = 20.0
@@ -73,6 +78,7 @@ class PersonParams:
             "disturbance_frequency",
             "push_amplitude",
             "push_frequency",
+            "divergence_angle",
             "push_max",
             "pull_max",
         ):
@@ -120,12 +126,13 @@ class Person:
         u_f, u_n = out.u_f, out.u_n
         if p.kind == "uncooperative":
             sigma = 1.0 if out.l >= 0.0 else -1.0
-            u_n = (
-                sigma
-                * p.push_amplitude
-                * 0.5
-                * (1.0 - math.cos(2 * math.pi * p.push_frequency * truth.t))
+            goal = self._path.heading(self._s) + sigma * p.divergence_angle
+            omega_goal = p.gains.k3 * wrap_angle(goal - pose.theta)
+            u_n = -p.gains.k4 * (truth.omega - omega_goal) / w.a_n
+            bound = (
+                p.push_amplitude * (3.0 + math.sin(2 * math.pi * p.push_frequency * truth.t)) / 4
             )
+            u_n = min(max(u_n, -bound), bound)
         tau_l = 0.5 * (u_f - u_n) + w.b_w * truth.wheel_speed_left
         tau_r = 0.5 * (u_f + u_n) + w.b_w * truth.wheel_speed_right
         if p.kind == "cooperative" and p.disturbance_amplitude > 0.0:

@@ -72,7 +72,7 @@ class Scenario:
     initial_pose: tuple[float, float, float]
     person: PersonParams = field(default_factory=PersonParams)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
-    plant: Literal["unicycle", "mujoco"] = "unicycle"
+    plant: Literal["unicycle", "mujoco"] = "mujoco"
     estimator: Literal["oracle"] = "oracle"
     duration: float = 120.0
     seed: int = 0

@@ -58,9 +58,10 @@ def test_tighter_threshold_brakes_more() -> None:
     assert tight.metrics["max_V_after_transient"] <= 0.02
 
 
+@pytest.mark.parametrize("plant", ["unicycle", "mujoco"])
 @pytest.mark.parametrize("name", scenarios.names())
-def test_every_scenario_runs_a_short_horizon(name: str) -> None:
-    scenario = dataclasses.replace(scenarios.get(name), plant="unicycle", duration=3.0)
+def test_every_scenario_runs_a_short_horizon(name: str, plant: str) -> None:
+    scenario = dataclasses.replace(scenarios.get(name), plant=plant, duration=3.0)
     result = simulate(scenario)
     series = result.series
     assert len(series["t"]) == 300
@@ -107,3 +108,18 @@ def test_best_effort_never_holds() -> None:
     # Best effort turns right (towards the path below): brake the right wheel fully.
     assert out.level_right == pytest.approx(1.0)
     assert out.level_left == pytest.approx(0.0)
+
+
+def test_uncooperative_person_is_held_with_guidance_and_lost_without() -> None:
+    scenario = dataclasses.replace(
+        scenarios.get("paper-uncooperative"), plant="unicycle", duration=120.0
+    )
+    guided = simulate(scenario).metrics
+    unguided = simulate(scenario, guidance=False)
+    assert guided["completed"]
+    assert guided["max_abs_lateral_error_m"] < 2.5
+    assert not unguided.metrics["completed"]
+    # Without guidance the person walks off along a straight line: |l| keeps growing.
+    l_abs = np.abs(unguided.series["l"])
+    assert l_abs[-1] > 20.0
+    assert np.all(np.diff(l_abs[-3000:]) > 0)
