@@ -38,6 +38,23 @@ def _parser() -> argparse.ArgumentParser:
     _scenario_arguments(compare)
     compare.add_argument("--out", type=Path, help="output directory (default: runs/NAME-compare)")
     compare.add_argument("--no-guidance", action="store_true", help="brakes off on both plants")
+    reproduce = commands.add_parser(
+        "reproduce", help="the paper's experiments: figures and results table (minutes)"
+    )
+    reproduce.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
+    reproduce.add_argument(
+        "--quick",
+        action="store_true",
+        help="seconds-long horizons: checks the outputs, not the claims",
+    )
+    reproduce.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a field of every scenario (e.g. --set estimator=oracle)",
+    )
     return parser
 
 
@@ -105,6 +122,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from friwalk_mj.reproduce import ReproduceConfig, reproduce
+
+    for name in scenarios.names():  # validate the overrides before minutes of runs
+        scenarios.with_overrides(scenarios.get(name), args.overrides)
+    config = ReproduceConfig.quick() if args.quick else ReproduceConfig()
+    reproduce(args.out, config, base_overrides=args.overrides)
+    print(f"figures, results.md and results.json in {args.out}/")
+    return 0
+
+
 def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -121,6 +149,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_list()
         if args.command == "compare":
             return _cmd_compare(args)
+        if args.command == "reproduce":
+            return _cmd_reproduce(args)
         return _cmd_run(args)
     except ScenarioError as error:
         print(f"friwalk: error: {error}", file=sys.stderr)

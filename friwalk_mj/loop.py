@@ -2,8 +2,12 @@
 
 Each tick: read the plant's state, let the person push, let the guidance brake, hold both for one
 control period while the plant integrates ``control_period / physics_step`` steps (derived once,
-refused unless whole). Until thrust estimation exists the guidance reads the plant's true wheel
-speeds and human torques (the ``oracle`` estimator).
+refused unless whole).
+
+The guidance sees only what a walker measures: localisation (truth plus the scenario's noise) and
+the wheel speeds and human torques that the scenario's estimator makes of the encoder counts
+(``oracle`` passes the plant's truth through, for comparison). The estimate at tick k uses the
+counts up to t_k and the brake command held over the period that just ended.
 """
 
 from __future__ import annotations
@@ -15,11 +19,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from controllers.estimation import TruthSample, make_estimator
 from controllers.guidance import GuidanceInputs, guidance_step, initial_state
 from controllers.walker import handle_forces_to_wheel_torques
 from friwalk_mj.metrics import compute_metrics
 from friwalk_mj.people import Person
 from friwalk_mj.plant import BrakeCommand, Plant, Pose
+from friwalk_mj.sensors import Sensors, estimator_input
 from scenarios.scenario import Scenario
 
 SERIES_KEYS: tuple[str, ...] = (
@@ -30,6 +36,7 @@ SERIES_KEYS: tuple[str, ...] = (
     "s", "p", "l", "theta_tilde", "V",
     "target_s", "target_l", "target_theta_tilde", "V_target", "V_d", "u_n_d", "u_tilde", "f",
     "infeasible",
+    "est_wheel_speed_left", "est_wheel_speed_right", "est_tau_h_left", "est_tau_h_right",
 )  # fmt: skip
 
 
@@ -118,7 +125,12 @@ def simulate(
     x0, y0, theta0 = scenario.initial_pose
     plant.reset(Pose(x0, y0, theta0))
     state = initial_state(path, x0, y0)
-    person = Person(scenario.person, path, walker, dt, rng, s0=state.s)
+    person_rng, sensor_rng = rng.spawn(2)
+    person = Person(scenario.person, path, walker, dt, person_rng, s0=state.s)
+    sensors = Sensors(scenario.sensors, sensor_rng, dt)
+    estimator = make_estimator(
+        scenario.estimator, walker, dt, **scenario.sensors.estimator_figures()
+    )
     params = scenario.guidance
     length = path.length
 
@@ -127,6 +139,7 @@ def simulate(
     s_metric = state.s
     completion_time = None
     released = BrakeCommand()
+    command = released
     no_diagnostics = (math.nan,) * 8 + (0.0,)
     made = sent = 0
     aborted: tuple[str, BaseException] | None = None
@@ -138,10 +151,13 @@ def simulate(
             forces = person.forces(truth)
             plant.apply_handle_forces(forces)
             tau_h_l, tau_h_r = handle_forces_to_wheel_torques(forces.left, forces.right, walker)
+            measured = sensors.read(truth)
+            oracle = TruthSample(truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r)
+            est = estimator.step(estimator_input(measured, command, truth=oracle))
             if guidance:
                 inputs = GuidanceInputs(
-                    pose.x, pose.y, pose.theta,
-                    truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
+                    measured.x, measured.y, measured.theta,
+                    est.wheel_speed_left, est.wheel_speed_right, est.tau_h_left, est.tau_h_right,
                 )  # fmt: skip
                 state, out = guidance_step(params, walker, path, dt, state, inputs)
                 command = BrakeCommand(out.level_left, out.level_right, out.hold)
@@ -162,6 +178,7 @@ def simulate(
                 truth.tau_b_left, truth.tau_b_right, command.level_left, command.level_right,
                 float(command.hold), forces.left[0], forces.right[0], truth.lateral_slip,
                 s_metric, p, l, th, 0.5 * (l * l + th * th), *diagnostics,
+                est.wheel_speed_left, est.wheel_speed_right, est.tau_h_left, est.tau_h_right,
             )  # fmt: skip
             made = k + 1
             if sink is not None and made - sent >= BLOCK_TICKS:

@@ -37,6 +37,12 @@ def yaw_jerk(omega: np.ndarray, dt: float, window: float = JERK_WINDOW) -> np.nd
     return (omega[2 * step :] - 2.0 * omega[step:-step] + omega[: -2 * step]) / (h * h)
 
 
+def _rmse(series: dict[str, np.ndarray], name: str) -> float:
+    errors = [series[f"est_{name}_{side}"] - series[f"{name}_{side}"] for side in ("left", "right")]
+    both = np.concatenate(errors)
+    return float(np.sqrt(np.mean(both**2))) if both.size else 0.0
+
+
 def compute_metrics(
     series: dict[str, np.ndarray],
     dt: float,
@@ -64,6 +70,10 @@ def compute_metrics(
     d^3 psi/dt^3 = omega'' [rad/s^3], from second differences of the yaw rate over
     ``JERK_WINDOW`` (the hands feel it as a sideways jerk |x_h| omega'' at the handles);
     ``longest_braking_s`` = the longest run of consecutive ticks with a brake active [s].
+
+    Estimation: ``wheel_speed_rmse_rad_s`` and ``human_torque_rmse_Nm`` = RMS over both wheels and
+    all ticks of estimate minus plant truth at the same tick (what the guidance used against
+    what was true; the sensor-based estimators lag the push by a period by construction).
     """
     t = series["t"]
     n = len(t)
@@ -107,6 +117,8 @@ def compute_metrics(
         "longest_braking_s": longest_run(active) * dt,
         "peak_yaw_jerk_rad_s3": float(np.abs(jerk).max()) if jerk.size else 0.0,
         "rms_yaw_jerk_rad_s3": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
+        "wheel_speed_rmse_rad_s": _rmse(series, "wheel_speed"),
+        "human_torque_rmse_Nm": _rmse(series, "tau_h"),
         "max_lateral_slip_m_s": float(np.abs(series["lateral_slip"]).max()) if n else 0.0,
         "sim_time_s": sim_time,
         "wall_time_s": wall_time,

@@ -17,12 +17,14 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from controllers.estimation import ESTIMATOR_KINDS
 from controllers.guidance import GuidanceParams
 from controllers.path import Path
 from friwalk_mj.people import PersonParams
+from friwalk_mj.sensors import SensorParams
 
 PLANTS: tuple[str, ...] = ("unicycle", "mujoco")
-ESTIMATORS: tuple[str, ...] = ("oracle",)
+ESTIMATORS: tuple[str, ...] = ESTIMATOR_KINDS
 
 
 class ScenarioError(ValueError):
@@ -58,7 +60,10 @@ class Scenario:
         person: the scripted person.
         guidance: the brake guidance parameters.
         plant: ``unicycle`` (the paper's model) or ``mujoco``.
-        estimator: where the guidance gets wheel speeds and human torques.
+        estimator: where the guidance gets wheel speeds and human torques: ``coupled`` (one
+            Kalman filter over both wheels with the full wheel-coordinate model), ``paper`` (the
+            paper's per-wheel filters), or ``oracle`` (the plant's true values, for comparison).
+        sensors: encoder, IMU and localisation figures; localisation is truth plus their noise.
         duration: longest simulated time [s]; the run ends earlier when the path is completed.
         seed: seed of every random source of the run.
         control_period: guidance and person update period [s].
@@ -73,7 +78,8 @@ class Scenario:
     person: PersonParams = field(default_factory=PersonParams)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
     plant: Literal["unicycle", "mujoco"] = "mujoco"
-    estimator: Literal["oracle"] = "oracle"
+    estimator: Literal["coupled", "paper", "oracle"] = "coupled"
+    sensors: SensorParams = field(default_factory=SensorParams)
     duration: float = 120.0
     seed: int = 0
     control_period: float = 0.01

@@ -1,0 +1,361 @@
+"""``friwalk reproduce``: the paper's experiments (spec section 7) with figures and a results table.
+
+Runs, on the MuJoCo walker with the scenario's estimator (encoders only, by default):
+- the three paper scenarios with guidance, and the same people without guidance (baselines);
+- the same three with guidance on the ideal unicycle plant (table only);
+- the holding limit: the largest uncooperative push A [N m] that the guidance holds (completes the
+  path within the tunnel) against the person's walking speed, by bisection on A;
+- the T_d = 0.02 / T_d = 0.5 completion-time ratio against how hard the person regulates its speed
+  (its speed gain k5), instead of one person picked to match the paper's 25 s and 32 s.
+
+Writes PNG figures (fig5_paths, fig6_brakes, fig7_V, fig8_uncooperative, holding_limit,
+time_ratio), results.md and results.json into the output folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import scenarios
+from friwalk_mj.loop import RunResult, simulate
+from friwalk_mj.runner import path_polyline, write_json
+from scenarios.scenario import Scenario
+
+PAPER_TIMES = {
+    "paper-cooperative": "25 s",
+    "paper-cooperative-tight": "32 s",
+    "paper-uncooperative": "> 500 s",
+}
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """What ``reproduce`` runs.
+
+    Attributes:
+        tunnel: a held walker stays within this lateral distance of the path [m].
+        holding_speeds: person's desired walking speeds for the holding limit [m/s].
+        push_high: upper end of the bisection on the push A [N m].
+        bisection_steps: halvings of the push interval (resolution push_high / 2^steps).
+        speed_gains: person's speed gains k5 for the time-ratio study [1/s].
+        horizon: if set, every run is cut to this many seconds (a quick check, not results).
+    """
+
+    tunnel: float = 2.0
+    holding_speeds: tuple[float, ...] = (0.3, 0.45, 0.6, 0.75)
+    push_high: float = 1.2
+    bisection_steps: int = 6
+    speed_gains: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0)
+    horizon: float | None = None
+
+    @classmethod
+    def quick(cls) -> ReproduceConfig:
+        """A few-second version for tests: every figure and table, none of the numbers."""
+        return cls(
+            holding_speeds=(0.6,),
+            bisection_steps=1,
+            speed_gains=(1.0,),
+            horizon=6.0,
+        )
+
+
+def _cut(scenario: Scenario, config: ReproduceConfig) -> Scenario:
+    if config.horizon is None:
+        return scenario
+    return dataclasses.replace(scenario, duration=min(scenario.duration, config.horizon))
+
+
+def _held(result: RunResult, tunnel: float) -> bool:
+    return bool(result.metrics["completed"]) and result.metrics["max_abs_lateral_error_m"] <= tunnel
+
+
+def holding_limit(
+    base: Scenario, speed: float, config: ReproduceConfig, run: Callable[[Scenario], RunResult]
+) -> dict[str, Any]:
+    """Largest push A held at the person's desired ``speed``, by bisection (held is monotone in A)."""
+    person = base.person
+    lo, hi = 0.0, config.push_high
+    tried = []
+    for _ in range(config.bisection_steps):
+        mid = 0.5 * (lo + hi)
+        scenario = dataclasses.replace(
+            base,
+            person=dataclasses.replace(
+                person, push_amplitude=mid, gains=dataclasses.replace(person.gains, v_d=speed)
+            ),
+        )
+        result = run(scenario)
+        held = _held(result, config.tunnel)
+        tried.append(
+            {
+                "push_Nm": mid,
+                "held": held,
+                "completion_time_s": result.metrics["completion_time_s"],
+                "max_abs_lateral_error_m": result.metrics["max_abs_lateral_error_m"],
+                "mean_speed_m_s": float(np.mean(result.series["v"])),
+            }
+        )
+        lo, hi = (mid, hi) if held else (lo, mid)
+    return {
+        "speed_m_s": speed,
+        "largest_push_held_Nm": lo,
+        "first_push_lost_Nm": hi,
+        "tried": tried,
+    }
+
+
+def reproduce(
+    out_dir: str | Path,
+    config: ReproduceConfig | None = None,
+    *,
+    progress: bool = True,
+    base_overrides: Sequence[str] = (),
+) -> dict[str, Any]:
+    """Run every experiment, write figures, results.md and results.json; return the results."""
+    from tqdm import tqdm
+
+    config = config or ReproduceConfig()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = ("paper-cooperative", "paper-cooperative-tight", "paper-uncooperative")
+    base = {
+        n: _cut(scenarios.with_overrides(scenarios.get(n), base_overrides), config) for n in names
+    }
+    n_holding = len(config.holding_speeds) * config.bisection_steps
+    total = 3 * 3 + n_holding + 2 * len(config.speed_gains)
+    bar = tqdm(total=total, desc="reproduce", unit="run", disable=not progress)
+
+    def run(scenario: Scenario, guidance: bool = True) -> RunResult:
+        bar.set_postfix_str(f"{scenario.name} on {scenario.plant}")
+        result = simulate(scenario, guidance=guidance)
+        bar.update()
+        return result
+
+    guided = {n: run(base[n]) for n in names}
+    unguided = {n: run(base[n], guidance=False) for n in names}
+    ideal = {n: run(dataclasses.replace(base[n], plant="unicycle")) for n in names}
+    limits = [
+        holding_limit(base["paper-uncooperative"], v, config, run) for v in config.holding_speeds
+    ]
+    ratios = []
+    for k5 in config.speed_gains:
+        times = {}
+        for n in ("paper-cooperative", "paper-cooperative-tight"):
+            s = base[n]
+            person = dataclasses.replace(s.person, gains=dataclasses.replace(s.person.gains, k5=k5))
+            times[n] = run(dataclasses.replace(s, person=person)).metrics["completion_time_s"]
+        t_loose, t_tight = times["paper-cooperative"], times["paper-cooperative-tight"]
+        ratios.append(
+            {
+                "k5": k5,
+                "time_T_d_0.5_s": t_loose,
+                "time_T_d_0.02_s": t_tight,
+                "ratio": t_tight / t_loose if t_loose and t_tight else None,
+            }
+        )
+    bar.close()
+
+    results = {
+        "config": dataclasses.asdict(config),
+        "guided": {n: guided[n].metrics for n in names},
+        "unguided": {n: unguided[n].metrics for n in names},
+        "ideal_guided": {n: ideal[n].metrics for n in names},
+        "holding_limit": limits,
+        "time_ratio": ratios,
+    }
+    _figures(out, base, guided, unguided, limits, ratios)
+    write_json(out / "results.json", _jsonable(results))
+    (out / "results.md").write_text(render_results(results))
+    return results
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _fmt(value: Any, digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:.{digits}f}"
+
+
+def render_results(results: dict[str, Any]) -> str:
+    """The results table beside the paper's numbers, as Markdown."""
+    header = (
+        "| run | plant | completed in [s] | paper | V <= T_d after transient | max abs(l) [m] | "
+        "mean abs(l) [m] | brake energy [J] | brake active [s] | interventions | infeasible |"
+    )
+    lines = [
+        "# The paper's experiments in friwalk-mj",
+        "",
+        header,
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for group, plant, suffix in (
+        ("guided", "MuJoCo", ""),
+        ("unguided", "MuJoCo", " (no guidance)"),
+        ("ideal_guided", "unicycle", ""),
+    ):
+        for name, m in results[group].items():
+            paper = PAPER_TIMES[name] if group != "unguided" else "-"
+            lines.append(
+                f"| {name}{suffix} | {plant} | {_fmt(m['completion_time_s'], 1)} | {paper} | "
+                f"{_fmt(m['fraction_V_below_Td'])} | {_fmt(m['max_abs_lateral_error_m'])} | "
+                f"{_fmt(m['mean_abs_lateral_error_m'])} | {_fmt(m['brake_energy_J'])} | "
+                f"{_fmt(m['brake_active_fraction'] * m['sim_time_s'], 1)} | "
+                f"{m['brake_interventions']} | {_fmt(m['infeasible_fraction'])} |"
+            )
+    lines += [
+        "",
+        "## Largest uncooperative push held (MuJoCo, guided)",
+        "",
+        "| desired speed [m/s] | largest push held [N m] | first push lost [N m] | slowest held walk [s] |",
+        "| --- | --- | --- | --- |",
+    ]
+    for row in results["holding_limit"]:
+        held_times = [t["completion_time_s"] for t in row["tried"] if t["held"]]
+        lines.append(
+            f"| {row['speed_m_s']:.2f} | {row['largest_push_held_Nm']:.3f} | "
+            f"{row['first_push_lost_Nm']:.3f} | {_fmt(max(held_times), 1) if held_times else '-'} |"
+        )
+    lines += [
+        "",
+        "## Completion-time ratio T_d = 0.02 / T_d = 0.5 against the person's speed gain k5",
+        "",
+        "| k5 [1/s] | T_d = 0.5 [s] | T_d = 0.02 [s] | ratio (paper: 32/25 = 1.28) |",
+        "| --- | --- | --- | --- |",
+    ]
+    for row in results["time_ratio"]:
+        lines.append(
+            f"| {row['k5']:.2f} | {_fmt(row['time_T_d_0.5_s'], 1)} | "
+            f"{_fmt(row['time_T_d_0.02_s'], 1)} | {_fmt(row['ratio'], 3)} |"
+        )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _figures(out: Path, base, guided, unguided, limits, ratios) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    loose, tight, unco = "paper-cooperative", "paper-cooperative-tight", "paper-uncooperative"
+    path_xy = path_polyline(base[loose].path.build())
+
+    def path_axes(ax):
+        ax.plot(path_xy[:, 0], path_xy[:, 1], color="black", lw=3, label="desired path")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    path_axes(ax)
+    s = unguided[loose].series
+    ax.plot(s["x"], s["y"], color="gray", lw=1, alpha=0.4, label="no guidance")
+    for name, style, label in ((loose, "-", "T_d = 0.5"), (tight, "--", "T_d = 0.02")):
+        s = guided[name].series
+        ax.plot(s["x"], s["y"], style, lw=1.2, label=f"guided, {label}")
+    ax.set_title("Fig. 5: desired and travelled paths (MuJoCo, cooperative person)")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig5_paths.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for ax, (name, label) in zip(axes, ((loose, "T_d = 0.5"), (tight, "T_d = 0.02")), strict=True):
+        s = guided[name].series
+        ax.plot(s["t"], s["level_left"] * 0.1, lw=0.8, label="left")
+        ax.plot(s["t"], s["level_right"] * 0.1, lw=0.8, label="right")
+        ax.set_ylabel("b^b [N m s/rad]")
+        ax.set_title(f"Fig. 6: braking, {label}", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(out / "fig6_brakes.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for ax, (name, T_d) in zip(axes, ((loose, 0.5), (tight, 0.02)), strict=True):
+        s = guided[name].series
+        ax.semilogy(s["t"], np.maximum(s["V"], 1e-6), lw=0.9, label="V = (l^2 + theta~^2)/2")
+        ax.axhline(T_d, color="red", ls="--", lw=1, label=f"T_d = {T_d}")
+        ax.set_ylabel("V")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_title("Fig. 7: comfort function V", fontsize=10)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(out / "fig7_V.png", dpi=110)
+    plt.close(fig)
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    path_axes(ax1)
+    s = unguided[unco].series
+    ax1.plot(s["x"], s["y"], color="gray", lw=1, alpha=0.4, label="no guidance")
+    s = guided[unco].series
+    ax1.plot(s["x"], s["y"], lw=1.2, label="guided, T_d = 0.5")
+    ax1.set_aspect("equal", adjustable="box")
+    ax1.set_xlim(-2.0, float(path_xy[:, 0].max()) + 2.0)
+    ax1.set_ylim(float(path_xy[:, 1].min()) - 4.0, float(path_xy[:, 1].max()) + 4.0)
+    ax1.legend(loc="best", fontsize=8)
+    ax1.set_title("Fig. 8a: uncooperative person", fontsize=10)
+    ax2.semilogy(s["t"], np.maximum(s["V"], 1e-6), lw=0.9, label="V")
+    ax2.axhline(0.5, color="red", ls="--", lw=1, label="T_d = 0.5")
+    ax2.set_xlabel("time [s]")
+    ax2.set_ylabel("V")
+    ax2.grid(alpha=0.3, which="both")
+    ax2.legend(fontsize=8)
+    ax2.set_title("Fig. 8b: V, uncooperative person", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "fig8_uncooperative.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    speeds = [row["speed_m_s"] for row in limits]
+    ax.plot(speeds, [row["largest_push_held_Nm"] for row in limits], "o-", label="largest held")
+    ax.plot(
+        speeds, [row["first_push_lost_Nm"] for row in limits], "x--", alpha=0.6, label="first lost"
+    )
+    ax.set_xlabel("person's desired walking speed [m/s]")
+    ax.set_ylabel("uncooperative turning push A [N m]")
+    ax.set_title("Holding limit of the viscous brakes (MuJoCo)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "holding_limit.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ks = [row["k5"] for row in ratios]
+    ax.semilogx(
+        ks, [row["ratio"] if row["ratio"] else np.nan for row in ratios], "o-", label="ours"
+    )
+    ax.axhline(32 / 25, color="red", ls="--", lw=1, label="paper 32 s / 25 s")
+    ax.set_xlabel("person's speed gain k5 [1/s]")
+    ax.set_ylabel("completion time, T_d = 0.02 over T_d = 0.5")
+    ax.set_title("How the person regulates speed sets the time ratio", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "time_ratio.png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,192 @@
+"""Simulated walker sensors: rear-wheel encoders, a planar IMU and (optionally noisy) localisation.
+
+One ``Sensors.read(truth)`` per control period turns the plant's ``GroundTruth`` into what a real
+walker would measure. All randomness comes from the generator passed in, so a run is
+deterministic for a seed. Noise models (spec 6 leaves them open; these are the choices):
+
+- Encoders: per reading and per wheel, an independent uniform noise u ~ U(-n, n) is added to the
+  true wheel angle *before* quantisation, and the count is the nearest integer multiple of the
+  resolution q: ``counts = floor((alpha + u) / q + 1/2)``. The angle error of ``counts * q`` is the
+  dither u plus the rounding error; averaged over wheel positions its mean is zero and its
+  variance q^2/12 + n^2/3 (the figures the estimators use). With the paper's figures,
+  q = n = 0.01 deg, the rounding is dithered: even a wheel turning slower than one count per
+  period produces counts whose running mean follows the true angle.
+- Accelerometer (forward axis, at the rear-axle mid-point): the forward specific force is the
+  finite difference of the true forward speed over the last period, (v_k - v_{k-1}) / dt, i.e. the
+  mean forward acceleration over the period (on a level floor gravity has no forward component;
+  the centripetal term omega * lateral_slip is neglected), plus white Gaussian noise of standard
+  deviation ``imu_accel_noise`` per reading, plus a constant turn-on bias. The first reading
+  has no previous speed and reports zero acceleration (plus noise and bias).
+- Gyroscope (yaw axis): true yaw rate plus white Gaussian noise of standard deviation
+  ``imu_gyro_noise`` per reading plus a constant turn-on bias.
+- Turn-on biases: drawn once per ``Sensors`` instance, b ~ N(0, bias^2) with the ``*_bias``
+  figures as standard deviations, and held for the whole run (``accel_bias``, ``gyro_bias``).
+- Pose: true x, y, theta plus white Gaussian noise (``pose_noise_xy`` on each of x and y,
+  ``pose_noise_theta`` on theta; theta is wrapped to (-pi, pi]).
+
+Draw order per read (part of the seeded contract): encoder left, encoder right, accelerometer,
+gyroscope, x, y, theta. Zero noise figures draw nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from controllers.estimation import EstimatorInput
+from friwalk_mj.plant import BrakeCommand, GroundTruth
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Sensor figures.
+
+    Attributes:
+        encoder_resolution_deg: encoder quantisation step q [deg] (paper: 0.01 deg), > 0.
+        encoder_noise_deg: half-width n of the uniform encoder noise [deg] (paper: +-0.01 deg).
+        imu_accel_noise: accelerometer white-noise standard deviation per reading [m/s^2].
+        imu_accel_bias: standard deviation of the accelerometer's turn-on bias [m/s^2].
+        imu_gyro_noise: gyroscope white-noise standard deviation per reading [rad/s].
+        imu_gyro_bias: standard deviation of the gyroscope's turn-on bias [rad/s].
+        pose_noise_xy: localisation noise standard deviation on each of x and y [m].
+        pose_noise_theta: localisation noise standard deviation on theta [rad].
+    """
+
+    encoder_resolution_deg: float = 0.01
+    encoder_noise_deg: float = 0.01
+    imu_accel_noise: float = 0.05
+    imu_accel_bias: float = 0.0
+    imu_gyro_noise: float = 0.005
+    imu_gyro_bias: float = 0.0
+    pose_noise_xy: float = 0.0
+    pose_noise_theta: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "encoder_resolution_deg",
+            "encoder_noise_deg",
+            "imu_accel_noise",
+            "imu_accel_bias",
+            "imu_gyro_noise",
+            "imu_gyro_bias",
+            "pose_noise_xy",
+            "pose_noise_theta",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"SensorParams.{name} must be finite and >= 0, got {value!r}")
+        if self.encoder_resolution_deg <= 0.0:
+            raise ValueError(
+                f"SensorParams.encoder_resolution_deg must be > 0, got {self.encoder_resolution_deg!r}"
+            )
+
+    @property
+    def encoder_resolution(self) -> float:
+        """Encoder quantisation step q [rad]."""
+        return math.radians(self.encoder_resolution_deg)
+
+    @property
+    def encoder_noise(self) -> float:
+        """Half-width n of the uniform encoder noise [rad]."""
+        return math.radians(self.encoder_noise_deg)
+
+    def estimator_figures(self) -> dict[str, float]:
+        """Keyword arguments for ``controllers.estimation.make_estimator`` (SI units)."""
+        return {
+            "encoder_resolution": self.encoder_resolution,
+            "encoder_noise": self.encoder_noise,
+            "accel_noise": self.imu_accel_noise,
+            "gyro_noise": self.imu_gyro_noise,
+        }
+
+
+class Measurement(NamedTuple):
+    """One reading of all sensors at time ``t`` [s].
+
+    encoder_counts_left, encoder_counts_right: integer counts (angle = counts * q) [-];
+    accel_x: forward specific force [m/s^2]; gyro_z: yaw rate [rad/s];
+    x, y [m], theta [rad]: localisation.
+    """
+
+    t: float
+    encoder_counts_left: int
+    encoder_counts_right: int
+    accel_x: float
+    gyro_z: float
+    x: float
+    y: float
+    theta: float
+
+
+class Sensors:
+    """The walker's sensors, read once per control period ``dt`` [s] (see the module docstring)."""
+
+    def __init__(self, params: SensorParams, rng: np.random.Generator, dt: float) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        self.params = params
+        self.dt = dt
+        self._rng = rng
+        self._q = params.encoder_resolution
+        self._n = params.encoder_noise
+        self.accel_bias = (
+            float(rng.normal(0.0, params.imu_accel_bias)) if params.imu_accel_bias else 0.0
+        )
+        self.gyro_bias = (
+            float(rng.normal(0.0, params.imu_gyro_bias)) if params.imu_gyro_bias else 0.0
+        )
+        self._v_prev: float | None = None
+
+    def reset(self) -> None:
+        """Forget the previous forward speed (the next accelerometer reading is zero-mean)."""
+        self._v_prev = None
+
+    def _counts(self, angle: float) -> int:
+        if self._n > 0.0:
+            angle += self._rng.uniform(-self._n, self._n)
+        return math.floor(angle / self._q + 0.5)
+
+    def read(self, truth: GroundTruth) -> Measurement:
+        """Measure ``truth``; call exactly once per control period."""
+        p, rng = self.params, self._rng
+        counts_l = self._counts(truth.wheel_angle_left)
+        counts_r = self._counts(truth.wheel_angle_right)
+
+        v_prev = truth.v if self._v_prev is None else self._v_prev
+        self._v_prev = truth.v
+        accel = (truth.v - v_prev) / self.dt + self.accel_bias
+        if p.imu_accel_noise:
+            accel += rng.normal(0.0, p.imu_accel_noise)
+        gyro = truth.omega + self.gyro_bias
+        if p.imu_gyro_noise:
+            gyro += rng.normal(0.0, p.imu_gyro_noise)
+
+        pose = truth.pose
+        x, y, theta = pose.x, pose.y, pose.theta
+        if p.pose_noise_xy:
+            x += rng.normal(0.0, p.pose_noise_xy)
+            y += rng.normal(0.0, p.pose_noise_xy)
+        if p.pose_noise_theta:
+            theta += rng.normal(0.0, p.pose_noise_theta)
+            theta = math.atan2(math.sin(theta), math.cos(theta))
+        return Measurement(truth.t, counts_l, counts_r, float(accel), float(gyro), x, y, theta)
+
+
+def estimator_input(
+    measurement: Measurement, held: BrakeCommand, truth: object | None = None
+) -> EstimatorInput:
+    """The estimators' input for one tick: this tick's readings and the brake command ``held``
+    over the period that just ended (the previous tick's command); ``truth`` for the oracle."""
+    return EstimatorInput(
+        measurement.encoder_counts_left,
+        measurement.encoder_counts_right,
+        held.level_left,
+        held.level_right,
+        held.hold,
+        measurement.accel_x,
+        measurement.gyro_z,
+        truth,
+    )

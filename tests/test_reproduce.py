@@ -1,0 +1,63 @@
+"""``friwalk reproduce``: the quick version writes every output; the full run checks the paper's claims."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from friwalk_mj.cli import main
+from friwalk_mj.reproduce import ReproduceConfig, reproduce
+
+FIGURES = (
+    "fig5_paths.png",
+    "fig6_brakes.png",
+    "fig7_V.png",
+    "fig8_uncooperative.png",
+    "holding_limit.png",
+    "time_ratio.png",
+)
+
+
+def test_quick_reproduce_writes_every_figure_and_the_table(tmp_path: Path, capsys) -> None:
+    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
+    for name in FIGURES:
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
+    table = (tmp_path / "results.md").read_text()
+    for row in ("paper-cooperative |", "paper-cooperative-tight |", "paper-uncooperative |"):
+        assert row in table
+    assert "Largest uncooperative push held" in table
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert set(results["guided"]) == {"paper-cooperative", "paper-cooperative-tight", "paper-uncooperative"}
+
+
+def test_reproduce_validates_overrides_first(tmp_path: Path, capsys) -> None:
+    assert main(["reproduce", "--quick", "--set", "guidance.nope=1", "--out", str(tmp_path)]) == 2
+    assert not (tmp_path / "results.md").exists()
+
+
+@pytest.mark.slow
+def test_full_reproduce_shows_the_papers_claims(tmp_path: Path) -> None:
+    """The claims of the paper's section V that hold in MuJoCo (see README, Results)."""
+    results = reproduce(tmp_path, ReproduceConfig(holding_speeds=(0.3, 0.6), speed_gains=(0.25, 4.0)), progress=False)
+    g, u = results["guided"], results["unguided"]
+    loose, tight, unco = g["paper-cooperative"], g["paper-cooperative-tight"], g["paper-uncooperative"]
+    # T_d = 0.5: after the transient V stays below T_d.
+    assert loose["completed"] and loose["fraction_V_below_Td"] == 1.0
+    # T_d = 0.02: tighter after the transient, more braking, longer walk.
+    assert tight["completed"]
+    assert tight["mean_abs_lateral_error_after_transient_m"] < loose["mean_abs_lateral_error_after_transient_m"]
+    assert tight["brake_energy_J"] > loose["brake_energy_J"]
+    assert tight["completion_time_s"] > loose["completion_time_s"]
+    # The uncooperative person is held near the path with guidance, lost without.
+    assert unco["completed"] and unco["max_abs_lateral_error_m"] <= 2.0
+    assert not u["paper-uncooperative"]["completed"]
+    assert u["paper-uncooperative"]["max_abs_lateral_error_m"] > 20.0
+    # The viscous brakes' holding limit grows with walking speed (authority b_max |w|).
+    limits = results["holding_limit"]
+    assert limits[1]["largest_push_held_Nm"] > limits[0]["largest_push_held_Nm"]
+    # The time ratio depends on how hard the person regulates speed: lazier person, larger ratio.
+    ratios = results["time_ratio"]
+    assert ratios[0]["ratio"] > ratios[1]["ratio"] > 1.0
