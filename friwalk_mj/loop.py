@@ -4,10 +4,11 @@ Each tick: read the plant's state, let the person push, let the guidance brake, 
 control period while the plant integrates ``control_period / physics_step`` steps (derived once,
 refused unless whole).
 
-The guidance sees only what a walker measures: localisation (truth plus the scenario's noise) and
-the wheel speeds and human torques that the scenario's estimator makes of the encoder counts
-(``oracle`` passes the plant's truth through, for comparison). The estimate at tick k uses the
-counts up to t_k and the brake command held over the period that just ended.
+The on-board computer (``friwalk_mj.onboard``) sees only what a walker measures, after fault
+injection: localisation (truth plus the scenario's noise), encoder counts and IMU, which the
+scenario's estimator turns into wheel speeds and human torques (``oracle`` passes the plant's
+truth through, for comparison), and the brake drivers' feedback. The loop owns the plant, the
+person, and the faults that act on the hardware (a stuck brake, a push spike).
 """
 
 from __future__ import annotations
@@ -19,13 +20,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from controllers.estimation import TruthSample, make_estimator
-from controllers.guidance import GuidanceInputs, guidance_step, initial_state
 from controllers.walker import handle_forces_to_wheel_torques
-from friwalk_mj.metrics import compute_metrics
+from friwalk_mj.metrics import compute_metrics, fault_report
+from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person
 from friwalk_mj.plant import BrakeCommand, Plant, Pose
-from friwalk_mj.sensors import Sensors, estimator_input
 from scenarios.scenario import Scenario
 
 SERIES_KEYS: tuple[str, ...] = (
@@ -37,6 +36,10 @@ SERIES_KEYS: tuple[str, ...] = (
     "target_s", "target_l", "target_theta_tilde", "V_target", "V_d", "u_n_d", "u_tilde", "f",
     "infeasible",
     "est_wheel_speed_left", "est_wheel_speed_right", "est_tau_h_left", "est_tau_h_right",
+    "commanded_left", "commanded_right",
+    "fault_encoder", "fault_localisation", "fault_brake", "fault_push",
+    "detected_encoder", "detected_localisation", "detected_brake", "detected_push",
+    "degraded", "pose_rejected",
 )  # fmt: skip
 
 
@@ -121,26 +124,19 @@ def simulate(
     dt = scenario.control_period
     n_sub = substeps(dt, plant.physics_step)
     path = scenario.path.build()
-    rng = np.random.default_rng(scenario.seed)
+    person_rng, onboard_rng = np.random.default_rng(scenario.seed).spawn(2)
     x0, y0, theta0 = scenario.initial_pose
     plant.reset(Pose(x0, y0, theta0))
-    state = initial_state(path, x0, y0)
-    person_rng, sensor_rng = rng.spawn(2)
-    person = Person(scenario.person, path, walker, dt, person_rng, s0=state.s)
-    sensors = Sensors(scenario.sensors, sensor_rng, dt)
-    estimator = make_estimator(
-        scenario.estimator, walker, dt, **scenario.sensors.estimator_figures()
-    )
-    params = scenario.guidance
+    onboard = Onboard(scenario, walker, path, onboard_rng, guidance=guidance)
+    person = Person(scenario.person, path, walker, dt, person_rng, s0=onboard.state.s)
+    injector = onboard.faults
     length = path.length
 
     n_ticks = math.ceil(scenario.duration / dt - 1e-9)
     rows = np.zeros((n_ticks, len(SERIES_KEYS)))
-    s_metric = state.s
+    s_metric = onboard.state.s
     completion_time = None
-    released = BrakeCommand()
-    command = released
-    no_diagnostics = (math.nan,) * 8 + (0.0,)
+    applied = BrakeCommand()
     made = sent = 0
     aborted: tuple[str, BaseException] | None = None
     wall_start = time.perf_counter()
@@ -148,37 +144,28 @@ def simulate(
         for k in range(n_ticks):
             truth = plant.truth()
             pose = truth.pose
-            forces = person.forces(truth)
+            forces = injector.forces(person.forces(truth), truth.t)
             plant.apply_handle_forces(forces)
-            tau_h_l, tau_h_r = handle_forces_to_wheel_torques(forces.left, forces.right, walker)
-            measured = sensors.read(truth)
-            oracle = TruthSample(truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r)
-            est = estimator.step(estimator_input(measured, command, truth=oracle))
-            if guidance:
-                inputs = GuidanceInputs(
-                    measured.x, measured.y, measured.theta,
-                    est.wheel_speed_left, est.wheel_speed_right, est.tau_h_left, est.tau_h_right,
-                )  # fmt: skip
-                state, out = guidance_step(params, walker, path, dt, state, inputs)
-                command = BrakeCommand(out.level_left, out.level_right, out.hold)
-                law = out.law
-                diagnostics = (
-                    state.s - law.s_dot * dt, law.l, law.theta_tilde, out.V, law.V_d, law.u_n,
-                    out.u_tilde, out.f, 0.0 if out.feasible else 1.0,
-                )  # fmt: skip
-            else:
-                command, diagnostics = released, no_diagnostics
-            plant.set_brakes(command)
+            tau_h = handle_forces_to_wheel_torques(forces.left, forces.right, walker)
+            tick = onboard.step(truth, tau_h, applied)
+            applied = injector.brakes(tick.command, truth.t)
+            plant.set_brakes(applied)
 
+            est, health = tick.estimate, tick.health
+            injected = injector.active(truth.t)
             s_metric = path.project(pose.x, pose.y, s_metric)
             p, l, th = path.frenet(pose.x, pose.y, pose.theta, s_metric)
             rows[k] = (
                 truth.t, pose.x, pose.y, pose.theta, truth.v, truth.omega,
-                truth.wheel_speed_left, truth.wheel_speed_right, tau_h_l, tau_h_r,
-                truth.tau_b_left, truth.tau_b_right, command.level_left, command.level_right,
-                float(command.hold), forces.left[0], forces.right[0], truth.lateral_slip,
-                s_metric, p, l, th, 0.5 * (l * l + th * th), *diagnostics,
+                truth.wheel_speed_left, truth.wheel_speed_right, tau_h[0], tau_h[1],
+                truth.tau_b_left, truth.tau_b_right, applied.level_left, applied.level_right,
+                float(applied.hold), forces.left[0], forces.right[0], truth.lateral_slip,
+                s_metric, p, l, th, 0.5 * (l * l + th * th), *tick.diagnostics,
                 est.wheel_speed_left, est.wheel_speed_right, est.tau_h_left, est.tau_h_right,
+                tick.command.level_left, tick.command.level_right,
+                injected["encoder"], injected["localisation"], injected["brake"], injected["push"],
+                health.encoder_fault, health.localisation_fault or health.pose_rejected, health.brake_fault,
+                health.push_spike, health.degraded, health.pose_rejected,
             )  # fmt: skip
             made = k + 1
             if sink is not None and made - sent >= BLOCK_TICKS:
@@ -198,7 +185,8 @@ def simulate(
             sink.log_block(_block(rows, sent, made))
     wall_time = time.perf_counter() - wall_start
     series = _block(rows, 0, made)
-    metrics = compute_metrics(series, dt, params.T_d, completion_time, wall_time)
+    metrics = compute_metrics(series, dt, scenario.guidance.T_d, completion_time, wall_time)
+    metrics["faults"] = fault_report(series, scenario.faults.kinds())
     result = RunResult(scenario=scenario, guidance=guidance, metrics=metrics, series=series)
     if aborted is not None:
         raise RunAborted(aborted[0], aborted[1], result) from aborted[1]

@@ -124,3 +124,39 @@ def compute_metrics(
         "wall_time_s": wall_time,
         "realtime_factor": sim_time / wall_time if wall_time > 0 else None,
     }
+
+
+FAULT_GROUPS = ("encoder", "localisation", "brake", "push")
+
+
+def fault_report(series: dict[str, np.ndarray], injected: dict[str, str]) -> dict[str, Any]:
+    """Per fault group: what was injected, when it was first detected, false alarms.
+
+    ``detected_s``: first detection at or after the injection started (None: never);
+    ``false_alarm_ticks``: detections before the injection started, or anywhere when nothing was
+    injected in that group; plus ``degraded_fraction``: share of ticks with the guidance released.
+    """
+    t = series["t"]
+    report: dict[str, Any] = {}
+    for group in FAULT_GROUPS:
+        active = series[f"fault_{group}"] > 0.5
+        detected = series[f"detected_{group}"] > 0.5
+        starts = np.flatnonzero(active)
+        if starts.size:
+            k0 = int(starts[0])
+            hits = np.flatnonzero(detected[k0:])
+            report[group] = {
+                "injected": injected.get(group, "none"),
+                "injected_from_s": float(t[k0]),
+                "detected_s": float(t[k0 + hits[0]]) if hits.size else None,
+                "false_alarm_ticks": int(np.count_nonzero(detected[:k0])),
+            }
+        else:
+            report[group] = {
+                "injected": injected.get(group, "none"),
+                "injected_from_s": None,
+                "detected_s": None,
+                "false_alarm_ticks": int(np.count_nonzero(detected)),
+            }
+    report["degraded_fraction"] = float(np.mean(series["degraded"] > 0.5)) if len(t) else 0.0
+    return report

@@ -19,7 +19,9 @@ from typing import Any, Literal
 
 from controllers.estimation import ESTIMATOR_KINDS
 from controllers.guidance import GuidanceParams
+from controllers.monitor import MonitorParams
 from controllers.path import Path
+from friwalk_mj.faults import FaultParams
 from friwalk_mj.people import PersonParams
 from friwalk_mj.sensors import SensorParams
 
@@ -64,6 +66,8 @@ class Scenario:
             Kalman filter over both wheels with the full wheel-coordinate model), ``paper`` (the
             paper's per-wheel filters), or ``oracle`` (the plant's true values, for comparison).
         sensors: encoder, IMU and localisation figures; localisation is truth plus their noise.
+        faults: injected sensor, brake and push faults (none by default).
+        monitor: thresholds of the on-board fault checks.
         duration: longest simulated time [s]; the run ends earlier when the path is completed.
         seed: seed of every random source of the run.
         control_period: guidance and person update period [s].
@@ -80,6 +84,8 @@ class Scenario:
     plant: Literal["unicycle", "mujoco"] = "mujoco"
     estimator: Literal["coupled", "paper", "oracle"] = "coupled"
     sensors: SensorParams = field(default_factory=SensorParams)
+    faults: FaultParams = field(default_factory=FaultParams)
+    monitor: MonitorParams = field(default_factory=MonitorParams)
     duration: float = 120.0
     seed: int = 0
     control_period: float = 0.01

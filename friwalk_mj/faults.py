@@ -1,0 +1,191 @@
+"""Fault injection: what can go wrong with a real walker's sensors, brakes and person.
+
+Each fault is a scenario option (``--set faults.encoder.kind=stuck`` ...) active from ``start`` for
+``duration`` seconds. The injector sits between the simulated hardware and the guidance, so the
+plant's physics stays true and only what the walker sees or does is corrupted:
+
+- encoder ``dropout``: no reading arrives; ``stuck``: the count freezes; ``burst``: extra Gaussian
+  noise of ``burst_noise_deg`` on the angle (a loose connector, EMI).
+- localisation ``jump``: the fix is offset by (jump_x, jump_y, jump_theta) (a relocalisation
+  error); ``dropout``: no fix arrives.
+- brake ``stuck``: the brake applies ``level`` whatever it is told; ``unresponsive``: it applies
+  nothing (a broken coil or driver).
+- push ``spike``: the person adds ``force`` newtons forward on each handle (a stumble).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from friwalk_mj.plant import BrakeCommand, HandleForces
+from friwalk_mj.sensors import Measurement
+
+Side = Literal["left", "right"]
+
+
+def _check_window(group: str, start: float, duration: float) -> None:
+    if not (math.isfinite(start) and start >= 0.0):
+        raise ValueError(f"faults.{group}.start must be finite and >= 0, got {start!r}")
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ValueError(f"faults.{group}.duration must be finite and > 0, got {duration!r}")
+
+
+@dataclass(frozen=True)
+class EncoderFault:
+    """An encoder fault on one wheel [s, deg]."""
+
+    kind: Literal["none", "dropout", "stuck", "burst"] = "none"
+    side: Side = "left"
+    start: float = 10.0
+    duration: float = 2.0
+    burst_noise_deg: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_window("encoder", self.start, self.duration)
+        if not (math.isfinite(self.burst_noise_deg) and self.burst_noise_deg >= 0.0):
+            raise ValueError(
+                f"faults.encoder.burst_noise_deg must be >= 0, got {self.burst_noise_deg!r}"
+            )
+
+
+@dataclass(frozen=True)
+class LocalisationFault:
+    """A localisation fault [s, m, rad]."""
+
+    kind: Literal["none", "jump", "dropout"] = "none"
+    start: float = 10.0
+    duration: float = 2.0
+    jump_x: float = 0.5
+    jump_y: float = 0.5
+    jump_theta: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_window("localisation", self.start, self.duration)
+        for name in ("jump_x", "jump_y", "jump_theta"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"faults.localisation.{name} must be finite")
+
+
+@dataclass(frozen=True)
+class BrakeFault:
+    """A brake fault on one wheel [s; level in 0..1]."""
+
+    kind: Literal["none", "stuck", "unresponsive"] = "none"
+    side: Side = "left"
+    start: float = 10.0
+    duration: float = 2.0
+    level: float = 0.5
+
+    def __post_init__(self) -> None:
+        _check_window("brake", self.start, self.duration)
+        if not (0.0 <= self.level <= 1.0):
+            raise ValueError(f"faults.brake.level must lie in [0, 1], got {self.level!r}")
+
+
+@dataclass(frozen=True)
+class PushFault:
+    """A sudden push by the person [s, N per handle]."""
+
+    kind: Literal["none", "spike"] = "none"
+    start: float = 10.0
+    duration: float = 0.3
+    force: float = 25.0
+
+    def __post_init__(self) -> None:
+        _check_window("push", self.start, self.duration)
+        if not math.isfinite(self.force):
+            raise ValueError(f"faults.push.force must be finite, got {self.force!r}")
+
+
+@dataclass(frozen=True)
+class FaultParams:
+    """The faults of a run (all ``none`` by default)."""
+
+    encoder: EncoderFault = field(default_factory=EncoderFault)
+    localisation: LocalisationFault = field(default_factory=LocalisationFault)
+    brake: BrakeFault = field(default_factory=BrakeFault)
+    push: PushFault = field(default_factory=PushFault)
+
+    def kinds(self) -> dict[str, str]:
+        """Injected faults by group, e.g. {"encoder": "stuck"}; empty when none."""
+        groups = {"encoder": self.encoder, "localisation": self.localisation}
+        groups |= {"brake": self.brake, "push": self.push}
+        return {name: f.kind for name, f in groups.items() if f.kind != "none"}
+
+
+def _active(fault, t: float) -> bool:
+    return fault.kind != "none" and fault.start <= t < fault.start + fault.duration
+
+
+class FaultInjector:
+    """Applies ``FaultParams`` to measurements, brake commands and handle forces at time t."""
+
+    def __init__(self, params: FaultParams, rng: np.random.Generator, encoder_resolution: float):
+        self.params = params
+        self._rng = rng
+        self._q = encoder_resolution
+        self._frozen: int | None = None
+
+    def active(self, t: float) -> dict[str, bool]:
+        """Which fault groups are being injected at time t."""
+        p = self.params
+        return {
+            "encoder": _active(p.encoder, t),
+            "localisation": _active(p.localisation, t),
+            "brake": _active(p.brake, t),
+            "push": _active(p.push, t),
+        }
+
+    def measurement(self, m: Measurement) -> tuple[Measurement, bool, bool]:
+        """(measurement, encoder reading valid, pose valid) as the walker receives them."""
+        enc, loc = self.params.encoder, self.params.localisation
+        t = m.t
+        encoder_valid = pose_valid = True
+        if _active(enc, t):
+            field_name = f"encoder_counts_{enc.side}"
+            if enc.kind == "dropout":
+                encoder_valid = False
+            elif enc.kind == "stuck":
+                if self._frozen is None:
+                    self._frozen = getattr(m, field_name)
+                m = m._replace(**{field_name: self._frozen})
+            elif enc.kind == "burst":
+                extra = self._rng.normal(0.0, math.radians(enc.burst_noise_deg)) / self._q
+                m = m._replace(**{field_name: getattr(m, field_name) + round(extra)})
+        else:
+            self._frozen = None
+        if _active(loc, t):
+            if loc.kind == "dropout":
+                pose_valid = False
+            else:
+                m = m._replace(
+                    x=m.x + loc.jump_x, y=m.y + loc.jump_y, theta=m.theta + loc.jump_theta
+                )
+        return m, encoder_valid, pose_valid
+
+    def brakes(self, command: BrakeCommand, t: float) -> BrakeCommand:
+        """What the brakes actually apply when told ``command``."""
+        fault = self.params.brake
+        if not _active(fault, t):
+            return command
+        level = fault.level if fault.kind == "stuck" else 0.0
+        field_name = f"level_{fault.side}"
+        return BrakeCommand(
+            level_left=level if field_name == "level_left" else command.level_left,
+            level_right=level if field_name == "level_right" else command.level_right,
+            hold=command.hold,
+        )
+
+    def forces(self, forces: HandleForces, t: float) -> HandleForces:
+        """The person's handle forces with a push spike added while it lasts."""
+        fault = self.params.push
+        if not _active(fault, t):
+            return forces
+        return HandleForces(
+            left=(forces.left[0] + fault.force, forces.left[1]),
+            right=(forces.right[0] + fault.force, forces.right[1]),
+        )
