@@ -69,7 +69,10 @@ def compute_metrics(
     Comfort: ``peak_yaw_jerk_rad_s3`` and ``rms_yaw_jerk_rad_s3`` = the largest and RMS yaw jerk
     d^3 psi/dt^3 = omega'' [rad/s^3], from second differences of the yaw rate over
     ``JERK_WINDOW`` (the hands feel it as a sideways jerk |x_h| omega'' at the handles);
-    ``longest_braking_s`` = the longest run of consecutive ticks with a brake active [s].
+    ``longest_braking_s`` = the longest run of consecutive ticks with a brake active [s];
+    ``brake_level_variation_per_s`` = total variation of both brake levels per second, sum of
+    |level_k - level_(k-1)| over ticks and wheels divided by the run time [1/s]: how much the
+    brakes buzz (a smooth full apply-and-release is 2 per intervention).
 
     Estimation: ``wheel_speed_rmse_rad_s`` and ``human_torque_rmse_Nm`` = RMS over both wheels and
     all ticks of estimate minus plant truth at the same tick (what the guidance used against
@@ -115,6 +118,15 @@ def compute_metrics(
         "infeasible_fraction": float(np.mean(series["infeasible"] > 0.5)) if n else 0.0,
         "human_work_J": float(human_power.sum() * dt),
         "longest_braking_s": longest_run(active) * dt,
+        "brake_level_variation_per_s": float(
+            (
+                np.abs(np.diff(series["level_left"])).sum()
+                + np.abs(np.diff(series["level_right"])).sum()
+            )
+            / sim_time
+        )
+        if n > 1
+        else 0.0,
         "peak_yaw_jerk_rad_s3": float(np.abs(jerk).max()) if jerk.size else 0.0,
         "rms_yaw_jerk_rad_s3": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
         "wheel_speed_rmse_rad_s": _rmse(series, "wheel_speed"),

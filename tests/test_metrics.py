@@ -40,6 +40,7 @@ def test_energy_work_and_interventions() -> None:
     assert m["brake_interventions"] == 2
     assert m["brake_active_fraction"] == pytest.approx(0.4)
     assert m["longest_braking_s"] == pytest.approx(0.3)
+    assert m["brake_level_variation_per_s"] == pytest.approx(3.0)  # 0.5 + 0.5 + 1 + 1 in 1 s
     assert m["completed"] is False and m["completion_time_s"] is None
     assert m["transient_end_s"] == pytest.approx(0.5, abs=0.011)
     assert m["fraction_V_below_Td"] == 1.0
