@@ -22,22 +22,84 @@ Feasible set (eqs. 15-16, torque units): N = [min B_r - max B_l, max B_r - min B
 best effort answer (eqs. 17-18, read as minimising |tau_r - tau_l - diff| over the box) is the
 closed form applied to diff clamped to N: the single box vertex attaining the nearest end of N.
 
+Two brake models (:class:`BrakeModel`, issue 9). The paper's brake is a controllable viscous damper
+(eq. 9): tau = -b w with b in [0, b_max], capacity b_max |w|, fading as the walker slows and zero at
+rest. An electromagnetic brake is dry friction: a torque up to a current-set capacity C in
+[0, torque_max], opposing the motion, independent of speed, and at rest a holding torque of up to C
+in either direction. Both enter the allocation the same way: the box of a moving wheel is between 0
+and -sgn(w) * capacity (:func:`solve_ocb_capacity`). At rest (w == 0) the box is {0} for both
+models: a friction brake at rest only holds (it supplies whatever torque keeps the wheel at rest,
+up to C, see :func:`holding_torque`) and cannot steer the walker, because a held wheel does not
+turn and the torque it takes is set by the push, not by the brake command. The caller treats
+speeds below its encoder resolution as 0 (:func:`solve_ocb_brake` does).
+
 All functions take and return plain floats; no numpy in the hot path.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import Literal, NamedTuple
 
 __all__ = [
+    "BRAKE_KINDS",
+    "BrakeKind",
+    "BrakeModel",
     "BrakeTorques",
+    "brake_capacity",
     "brake_coefficients",
+    "brake_levels",
     "feasible_range",
+    "feasible_range_capacity",
+    "holding_torque",
     "rocb_factor",
     "solve_box",
     "solve_ocb",
+    "solve_ocb_brake",
+    "solve_ocb_capacity",
 ]
+
+BrakeKind = Literal["viscous", "friction"]
+BRAKE_KINDS: tuple[str, ...] = ("viscous", "friction")
+
+
+@dataclass(frozen=True)
+class BrakeModel:
+    """What one rear-wheel brake can do (both wheels have the same brake).
+
+    Attributes:
+        kind: ``"viscous"``: the paper's controllable damper (eq. 9), torque -b w with
+            b = level * b_max; ``"friction"``: a dry-friction (electromagnetic) brake, torque of
+            size level * torque_max opposing the wheel's motion, and at rest a holding torque of up
+            to level * torque_max in either direction.
+        b_max: largest viscous coefficient [N m s/rad] (used when kind is ``"viscous"``).
+        torque_max: friction capacity of one brake at level 1 [N m] (used when kind is
+            ``"friction"``). The default 1 N m holds a 10 N forward push per handle (r = 0.1 m)
+            and stays below the ~1.2 N m per wheel at which a held walker slides on a floor of
+            friction 1 (models/README.md, operating limits).
+
+    Raises:
+        ValueError: if kind is not one of :data:`BRAKE_KINDS`, or b_max or torque_max is not
+            finite and > 0.
+    """
+
+    kind: BrakeKind = "viscous"
+    b_max: float = 0.1
+    torque_max: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in BRAKE_KINDS:
+            raise ValueError(f"BrakeModel.kind must be one of {BRAKE_KINDS}, got {self.kind!r}")
+        for name in ("b_max", "torque_max"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0.0 < value < math.inf):
+                raise ValueError(f"BrakeModel.{name} must be finite and > 0, got {value!r}")
+
+    @property
+    def is_friction(self) -> bool:
+        """True for the dry-friction brake."""
+        return self.kind == "friction"
 
 
 class BrakeTorques(NamedTuple):
@@ -299,3 +361,218 @@ def _coefficient(tau: float, wheel_speed: float, b_max: float, speed_resolution:
     if b > b_max:
         return b_max
     return b
+
+
+# ----------------------------------------------------------------------------- both brake models
+
+
+def brake_capacity(model: BrakeModel, wheel_speed: float) -> float:
+    """Largest brake torque magnitude one brake can deliver at this wheel speed [N m].
+
+    Viscous: b_max |w| (0 at rest, and 0 for a non-finite speed or product, as in
+    :func:`solve_ocb`). Friction: torque_max at any speed, also at rest (where it is the largest
+    holding torque, not a steering torque: see the module docstring).
+    """
+    if model.kind == "friction":
+        return model.torque_max
+    c = model.b_max * abs(wheel_speed)
+    if c - c != 0.0:
+        return 0.0
+    return c
+
+
+def solve_ocb_capacity(
+    wheel_speed_left: float,
+    wheel_speed_right: float,
+    torque_difference: float,
+    capacity_left: float,
+    capacity_right: float,
+    gamma: float = 1.0,
+) -> BrakeTorques:
+    """OCB over the box each brake can deliver, given its capacity (either brake model).
+
+    The box of a wheel is between 0 and -sgn(w) * capacity: [-capacity, 0] rolling forward,
+    [0, capacity] rolling backward, and {0} at rest (w == 0) or for a non-finite speed. At rest a
+    friction brake only holds (:func:`holding_torque`); it cannot steer, so its box is {0} here
+    whatever its capacity. Speeds below an encoder resolution are the caller's to zero
+    (:func:`solve_ocb_brake` does). Then as :func:`solve_box`: least total brake torque that tracks
+    ``torque_difference``, best effort (the vertex at the nearest end of N, ``feasible=False``)
+    outside N. With capacities b_max |w| this is exactly :func:`solve_ocb`.
+
+    Args:
+        wheel_speed_left, wheel_speed_right: wheel speeds [rad/s].
+        torque_difference: required tau_r^b - tau_l^b [N m].
+        capacity_left, capacity_right: brake capacities, finite and >= 0 [N m]
+            (:func:`brake_capacity`).
+        gamma: as in :func:`solve_box`.
+
+    Raises:
+        ValueError: if a capacity is not finite and >= 0, or gamma is outside [0, 1].
+    """
+    if not 0.0 <= capacity_left < math.inf:
+        raise ValueError(f"capacity_left must be finite and >= 0, got {capacity_left!r}")
+    if not 0.0 <= capacity_right < math.inf:
+        raise ValueError(f"capacity_right must be finite and >= 0, got {capacity_right!r}")
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+    # "w - w == 0" is False for NaN and +-inf: no trustworthy sign, release that brake.
+    if wheel_speed_left > 0.0 and wheel_speed_left - wheel_speed_left == 0.0:
+        l_lo, l_hi = -capacity_left, 0.0
+    elif wheel_speed_left < 0.0 and wheel_speed_left - wheel_speed_left == 0.0:
+        l_lo, l_hi = 0.0, capacity_left
+    else:
+        l_lo = l_hi = 0.0
+    if wheel_speed_right > 0.0 and wheel_speed_right - wheel_speed_right == 0.0:
+        r_lo, r_hi = -capacity_right, 0.0
+    elif wheel_speed_right < 0.0 and wheel_speed_right - wheel_speed_right == 0.0:
+        r_lo, r_hi = 0.0, capacity_right
+    else:
+        r_lo = r_hi = 0.0
+    return _solve(l_lo, l_hi, r_lo, r_hi, torque_difference, gamma)
+
+
+def feasible_range_capacity(
+    wheel_speed_left: float,
+    wheel_speed_right: float,
+    capacity_left: float,
+    capacity_right: float,
+) -> tuple[float, float]:
+    """Feasible set N of tau_r^b - tau_l^b for the boxes of :func:`solve_ocb_capacity` [N m].
+
+    Raises:
+        ValueError: if a capacity is not finite and >= 0.
+    """
+    tau = solve_ocb_capacity(
+        wheel_speed_left, wheel_speed_right, math.inf, capacity_left, capacity_right
+    )
+    low = solve_ocb_capacity(
+        wheel_speed_left, wheel_speed_right, -math.inf, capacity_left, capacity_right
+    )
+    return low.tau_right - low.tau_left, tau.tau_right - tau.tau_left
+
+
+def _zero_below(wheel_speed: float, speed_resolution: float) -> float:
+    if abs(wheel_speed) < speed_resolution:
+        return 0.0
+    return wheel_speed
+
+
+def solve_ocb_brake(
+    model: BrakeModel,
+    wheel_speed_left: float,
+    wheel_speed_right: float,
+    torque_difference: float,
+    gamma: float = 1.0,
+    speed_resolution: float = 0.0,
+) -> BrakeTorques:
+    """OCB for a :class:`BrakeModel`: :func:`solve_ocb_capacity` with the model's capacities.
+
+    Wheel speeds with |w| < speed_resolution count as at rest (box {0}). For the friction brake
+    this matters: its box does not shrink with speed, so without a resolution an encoder's noise
+    sign would pick the brake's full authority. For the viscous brake with speed_resolution = 0
+    the result equals :func:`solve_ocb` exactly.
+
+    Raises:
+        ValueError: if speed_resolution is not finite and >= 0, or gamma is outside [0, 1].
+    """
+    if not 0.0 <= speed_resolution < math.inf:
+        raise ValueError(f"speed_resolution must be finite and >= 0, got {speed_resolution!r}")
+    w_l = _zero_below(wheel_speed_left, speed_resolution)
+    w_r = _zero_below(wheel_speed_right, speed_resolution)
+    return solve_ocb_capacity(
+        w_l,
+        w_r,
+        torque_difference,
+        brake_capacity(model, w_l),
+        brake_capacity(model, w_r),
+        gamma,
+    )
+
+
+def holding_torque(push_torque: float, capacity: float) -> tuple[float, bool]:
+    """Static branch of a friction brake on a wheel at rest: (brake torque [N m], held).
+
+    ``push_torque`` is everything else that would accelerate the wheel from rest (for a wheel
+    alone, tau^h; the ideal plant solves the coupled two-wheel case itself). Within the capacity
+    the brake supplies exactly -push_torque and the wheel stays at rest (c^b = 1 of the spec's
+    static branch); beyond it the wheel breaks loose in the push's direction and the brake
+    supplies -capacity * sgn(push). A viscous brake has capacity 0 at rest: it never holds. A NaN
+    push gives (0, False).
+
+    Raises:
+        ValueError: if capacity is not finite and >= 0.
+    """
+    if not 0.0 <= capacity < math.inf:
+        raise ValueError(f"capacity must be finite and >= 0, got {capacity!r}")
+    if push_torque != push_torque:
+        return 0.0, False
+    if -capacity <= push_torque <= capacity:
+        return (-push_torque if push_torque != 0.0 else 0.0), True
+    return (-capacity if push_torque > 0.0 else capacity), False
+
+
+def brake_levels(
+    model: BrakeModel,
+    tau_left: float,
+    tau_right: float,
+    wheel_speed_left: float,
+    wheel_speed_right: float,
+    speed_resolution: float,
+) -> tuple[float, float]:
+    """Brake levels in [0, 1] (``BrakeCommand.level``) that deliver the brake torques.
+
+    Viscous: level = b / b_max with b from :func:`brake_coefficients` (eq. 9 inverted; released
+    below the speed resolution). Friction: level = |tau| / torque_max, clipped to [0, 1]; it is
+    0 for a torque of the accelerating sign on a wheel whose speed is resolved (|w| >=
+    speed_resolution and tau w > 0: a brake cannot push), while on a wheel at rest (below the
+    resolution) |tau| / torque_max is the holding capacity asked for. Non-finite torques or
+    speeds give 0 (released). Always finite and in [0, 1].
+
+    Raises:
+        ValueError: if speed_resolution is not finite and >= 0.
+    """
+    if model.kind == "viscous":
+        b_l, b_r = brake_coefficients(
+            tau_left, tau_right, wheel_speed_left, wheel_speed_right, model.b_max, speed_resolution
+        )
+        return min(1.0, b_l / model.b_max), min(1.0, b_r / model.b_max)
+    if not 0.0 <= speed_resolution < math.inf:
+        raise ValueError(f"speed_resolution must be finite and >= 0, got {speed_resolution!r}")
+    return (
+        _friction_level(tau_left, wheel_speed_left, model.torque_max, speed_resolution),
+        _friction_level(tau_right, wheel_speed_right, model.torque_max, speed_resolution),
+    )
+
+
+def _friction_level(
+    tau: float, wheel_speed: float, torque_max: float, speed_resolution: float
+) -> float:
+    if not (math.isfinite(tau) and math.isfinite(wheel_speed)):
+        return 0.0
+    if abs(wheel_speed) >= speed_resolution and tau * wheel_speed > 0.0:
+        return 0.0
+    level = abs(tau) / torque_max
+    if not level > 0.0:
+        return 0.0
+    if level > 1.0:
+        return 1.0
+    return level
+
+
+def brake_torque(
+    model: BrakeModel, level: float, wheel_speed: float, speed_resolution: float
+) -> float:
+    """The torque a brake at ``level`` in [0, 1] exerts on a wheel turning at ``wheel_speed`` [N m].
+
+    Viscous (eq. 9): -level b_max w. Friction: -level torque_max sgn(w), with the sign ramped
+    linearly over |w| < ``speed_resolution`` [rad/s]: at rest the friction torque is whatever
+    holds the wheel, which a model of the brake alone cannot know, so the ramp gives the
+    estimators a continuous, bounded guess through zero speed.
+    """
+    if model.kind == "viscous":
+        return -level * model.b_max * wheel_speed
+    if speed_resolution > 0.0:
+        sign = min(max(wheel_speed / speed_resolution, -1.0), 1.0)
+    else:
+        sign = 0.0 if wheel_speed == 0.0 else math.copysign(1.0, wheel_speed)
+    return -level * model.torque_max * sign

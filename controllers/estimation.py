@@ -75,6 +75,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 import scipy.linalg
 
+from controllers.brakes import BrakeModel, brake_torque
 from controllers.walker import WalkerParams
 
 ESTIMATOR_KINDS: tuple[str, ...] = ("paper", "coupled", "oracle")
@@ -248,7 +249,16 @@ class PaperEstimator:
 
     kind = "paper"
 
-    def __init__(self, walker: WalkerParams, dt: float, params: EstimatorParams) -> None:
+    def __init__(
+        self,
+        walker: WalkerParams,
+        dt: float,
+        params: EstimatorParams,
+        brake: BrakeModel | None = None,
+    ) -> None:
+        _check_dt(dt)
+        self.brake = brake if brake is not None else BrakeModel("viscous", b_max=walker.b_max)
+        self._res = params.encoder_resolution / dt  # one count per period [rad/s]
         _check_dt(dt)
         self.walker, self.dt, self.params = walker, dt, params
         self.J_eq = walker.J_eq
@@ -305,7 +315,7 @@ class PaperEstimator:
             nu = z - p0
             x0, x1, x2 = p0 + k0 * nu, p1 + k1 * nu, x2 + k2 * nu
             self._x[i] = [x0, x1, x2]
-            tau_h = self.J_eq * x2 + (level * w.b_max + w.b_w) * x1
+            tau_h = self.J_eq * x2 - brake_torque(self.brake, level, x1, self._res) + w.b_w * x1
             self._tau_h[i] = tau_h
             out.append((x1, tau_h))
             nus.append(nu)
@@ -361,7 +371,16 @@ class CoupledEstimator:
 
     kind = "coupled"
 
-    def __init__(self, walker: WalkerParams, dt: float, params: EstimatorParams) -> None:
+    def __init__(
+        self,
+        walker: WalkerParams,
+        dt: float,
+        params: EstimatorParams,
+        brake: BrakeModel | None = None,
+    ) -> None:
+        _check_dt(dt)
+        self.brake = brake if brake is not None else BrakeModel("viscous", b_max=walker.b_max)
+        self._res = params.encoder_resolution / dt  # one count per period [rad/s]
         _check_dt(dt)
         self.walker, self.dt, self.params = walker, dt, params
         self._M_inv = np.linalg.inv(walker.wheel_mass_matrix)
@@ -423,8 +442,8 @@ class CoupledEstimator:
         r, d = w.r, w.d
         v, omega = 0.5 * r * (s_l + s_r), r * (s_r - s_l) / d
         c = self._mar * omega
-        u_l = -lv_l * w.b_max * s_l + c * (0.5 * omega + v / d)
-        u_r = -lv_r * w.b_max * s_r + c * (0.5 * omega - v / d)
+        u_l = brake_torque(self.brake, lv_l, s_l, self._res) + c * (0.5 * omega + v / d)
+        u_r = brake_torque(self.brake, lv_r, s_r, self._res) + c * (0.5 * omega - v / d)
         f_l = tau_l + u_l - w.b_w * s_l
         f_r = tau_r + u_r - w.b_w * s_r
         (m00, m01), (m10, m11) = self._M_inv_list
@@ -470,7 +489,16 @@ class OracleEstimator:
 
     kind = "oracle"
 
-    def __init__(self, walker: WalkerParams, dt: float, params: EstimatorParams) -> None:
+    def __init__(
+        self,
+        walker: WalkerParams,
+        dt: float,
+        params: EstimatorParams,
+        brake: BrakeModel | None = None,
+    ) -> None:
+        _check_dt(dt)
+        self.brake = brake if brake is not None else BrakeModel("viscous", b_max=walker.b_max)
+        self._res = params.encoder_resolution / dt  # one count per period [rad/s]
         _check_dt(dt)
         self.walker, self.dt, self.params = walker, dt, params
 
@@ -505,12 +533,15 @@ def make_estimator(
     torque_std: float = 0.2,
     push_bandwidth: float = 1.0,
     use_imu: bool = False,
+    brake: BrakeModel | None = None,
 ) -> Estimator:
     """An estimator of ``kind`` (paper, coupled, oracle) for control period ``dt`` [s].
 
     Sensor figures in SI units: encoder resolution and noise half-width [rad], accelerometer
     [m/s^2] and gyroscope [rad/s] noise standard deviations (``SensorParams.estimator_figures()``
     gives them). ``torque_std`` [N m] and ``push_bandwidth`` [Hz] set the process noise.
+    ``brake`` is the walker's brake model (None: viscous with the walker's b_max), whose torque
+    for the commanded level enters the models as a known input.
     """
     if kind not in _KINDS:
         raise ValueError(f"unknown estimator {kind!r}; choose one of {', '.join(ESTIMATOR_KINDS)}")
@@ -523,4 +554,4 @@ def make_estimator(
         push_bandwidth=push_bandwidth,
         use_imu=use_imu,
     )
-    return _KINDS[kind](walker, dt, params)
+    return _KINDS[kind](walker, dt, params, brake)

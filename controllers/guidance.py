@@ -9,12 +9,18 @@ wheel torques, measured or estimated); outputs are normalised brake levels in [0
     tau^b = OCB(alpha_l', alpha_r', clamp(f u~ b_max, N))                  (best effort, eqs. 10-18)
     b^b = -tau^b / alpha'  in [0, b_max]                                   (eq. 9 inverted)
 
+The OCB box of each wheel is what its brake can deliver (``controllers.brakes.BrakeModel``):
+b_max |alpha'| for the paper's viscous brake, the friction capacity for an electromagnetic one;
+the level is then b^b / b_max or |tau^b| / capacity.
+
 Infeasibility policies:
 - ``best_effort`` (the paper's choice): the allocation above, always.
 - ``stop_and_release``: when the required torque is infeasible while the walker moves, engage the
   holding brake on both wheels for ``hold_time``, then release and track with best effort for at
   least ``release_time`` before another stop can trigger (so the person can start walking again).
-  A viscous brake cannot hold a wheel at rest, so the plant must have a holding brake (spec 5).
+  A viscous brake cannot hold a wheel at rest (its torque vanishes with the wheel speed: a pushed
+  wheel settles at alpha' = tau^h / (b_w + b_max)), so with it the stop needs the plant's separate
+  holding lock; a friction brake at full level holds by itself, up to its capacity (spec 5).
 """
 
 from __future__ import annotations
@@ -23,7 +29,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
 
-from controllers.brakes import brake_coefficients, rocb_factor, solve_ocb
+from controllers.brakes import (
+    BrakeModel,
+    brake_capacity,
+    brake_levels,
+    rocb_factor,
+    solve_ocb,
+    solve_ocb_brake,
+)
 from controllers.following import FollowingGains, FollowingInputs, FollowingOutput, follow
 from controllers.path import Path
 from controllers.walker import WalkerParams, body_velocity
@@ -107,7 +120,7 @@ class GuidanceOutput(NamedTuple):
     """Brake command and diagnostics of one tick.
 
     level_left, level_right: brake levels in [0, 1]; hold: holding brake on; b_left, b_right:
-    viscous coefficients [N m s/rad]; tau_b_left, tau_b_right: allocated brake torques [N m];
+    viscous coefficients level * b_max [N m s/rad] (meaningful for the viscous brake); tau_b_left, tau_b_right: allocated brake torques [N m];
     u_tilde: required torque difference over b_max (before ROCB scaling) [rad/s]; f: ROCB factor;
     feasible: f u~ was inside N; V: (l^2 + theta~^2)/2; law: the eq. 7 output.
     """
@@ -131,6 +144,13 @@ def initial_state(path: Path, x: float, y: float) -> GuidanceState:
     return GuidanceState(t=0.0, s=path.project(x, y), v_prev=0.0, v_dot=0.0)
 
 
+def _about_to_turn(wheel_speed: float, push: float, resolution: float) -> float:
+    """The wheel speed, or at rest (|w| < resolution) the push's direction at the resolution."""
+    if abs(wheel_speed) >= resolution or push == 0.0 or not math.isfinite(push):
+        return wheel_speed
+    return math.copysign(resolution, push)
+
+
 def guidance_step(
     params: GuidanceParams,
     walker: WalkerParams,
@@ -138,8 +158,12 @@ def guidance_step(
     dt: float,
     state: GuidanceState,
     inputs: GuidanceInputs,
+    brake: BrakeModel | None = None,
 ) -> tuple[GuidanceState, GuidanceOutput]:
-    """One control tick of period ``dt`` [s]: returns the next state and this tick's command."""
+    """One control tick of period ``dt`` [s]: returns the next state and this tick's command.
+
+    ``brake``: the walker's brake model (None: the paper's viscous brake with ``walker.b_max``).
+    """
     w_l, w_r = inputs.wheel_speed_left, inputs.wheel_speed_right
     v, omega = body_velocity(w_l, w_r, walker.r, walker.d)
 
@@ -160,7 +184,18 @@ def guidance_step(
     difference = law.u_n - inputs.tau_h_right + inputs.tau_h_left + walker.b_w * (w_r - w_l)
     V = 0.5 * (law.l * law.l + law.theta_tilde * law.theta_tilde)
     f = rocb_factor(law.l, law.theta_tilde, params.T_d)
-    torques = solve_ocb(w_l, w_r, f * difference, b_max, params.gamma)
+    if brake is None or (brake.kind == "viscous" and brake.b_max == b_max):
+        torques = solve_ocb(w_l, w_r, f * difference, b_max, params.gamma)
+    else:
+        if brake.kind == "friction":
+            # A friction brake can also hold a wheel at rest against the push: its box there
+            # opens opposite to the push (the direction the wheel is about to turn).
+            res = params.speed_resolution
+            w_l = _about_to_turn(w_l, inputs.tau_h_left, res)
+            w_r = _about_to_turn(w_r, inputs.tau_h_right, res)
+        torques = solve_ocb_brake(
+            brake, w_l, w_r, f * difference, params.gamma, params.speed_resolution
+        )
 
     t = state.t
     hold_until, release_until = state.hold_until, state.release_until
@@ -172,15 +207,21 @@ def guidance_step(
     hold = t < hold_until
 
     if hold:
-        b_l = b_r = b_max
-        tau_l, tau_r = -b_max * w_l, -b_max * w_r
+        level_l = level_r = 1.0
+        if brake is None or brake.kind == "viscous":
+            tau_l, tau_r = -b_max * w_l, -b_max * w_r
+        else:
+            tau_l = -math.copysign(brake_capacity(brake, w_l), w_l)
+            tau_r = -math.copysign(brake_capacity(brake, w_r), w_r)
     else:
         tau_l, tau_r = torques.tau_left, torques.tau_right
-        b_l, b_r = brake_coefficients(tau_l, tau_r, w_l, w_r, b_max, params.speed_resolution)
+        model = brake if brake is not None else BrakeModel("viscous", b_max=b_max)
+        level_l, level_r = brake_levels(model, tau_l, tau_r, w_l, w_r, params.speed_resolution)
+    b_l, b_r = level_l * b_max, level_r * b_max
 
     output = GuidanceOutput(
-        level_left=b_l / b_max,
-        level_right=b_r / b_max,
+        level_left=level_l,
+        level_right=level_r,
         hold=hold,
         b_left=b_l,
         b_right=b_r,

@@ -85,7 +85,7 @@ def compare(
 ) -> Comparison:
     """Run ``scenario`` on both plants; with ``out_dir`` write comparison.json and comparison.md."""
     mj = simulate(dataclasses.replace(scenario, plant="mujoco"), guidance=guidance)
-    uni_plant = make_plant("unicycle")
+    uni_plant = make_plant(dataclasses.replace(scenario, plant="unicycle"))
     uni_plant_a = uni_plant.params.a
     uni = simulate(
         dataclasses.replace(scenario, plant="unicycle"), guidance=guidance, plant=uni_plant

@@ -20,12 +20,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from controllers.walker import handle_forces_to_wheel_torques
+from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
 from friwalk_mj.metrics import compute_metrics, fault_report
 from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person
 from friwalk_mj.plant import BrakeCommand, Plant, Pose
-from scenarios.scenario import Scenario
+from scenarios.scenario import Scenario, brake_model
 
 SERIES_KEYS: tuple[str, ...] = (
     "t", "x", "y", "theta", "v", "omega",
@@ -89,19 +89,20 @@ def substeps(control_period: float, physics_step: float) -> int:
     return n
 
 
-def make_plant(kind: str) -> Plant:
-    """A fresh plant of the given kind; both describe the walker of ``models/friwalk.xml``."""
-    from friwalk_mj.model import load_model, walker_params_from_model
+def make_plant(scenario: Scenario) -> Plant:
+    """A fresh plant for the scenario: its kind, brake and walker variation. Both kinds describe
+    the walker of ``models/friwalk.xml`` (the ideal plant reads its parameters from it)."""
+    from friwalk_mj.model import walker_params
 
-    if kind == "mujoco":
+    nominal = walker_params()
+    brake = brake_model(scenario, nominal)
+    if scenario.plant == "mujoco":
         from friwalk_mj.mujoco_plant import MujocoPlant
 
-        return MujocoPlant()
-    if kind == "unicycle":
-        from friwalk_mj.unicycle import UnicyclePlant
+        return MujocoPlant(brake=brake, variation=scenario.walker)
+    from friwalk_mj.unicycle import UnicyclePlant
 
-        return UnicyclePlant(walker_params_from_model(load_model()))
-    raise ValueError(f"unknown plant {kind!r}; choose unicycle or mujoco")
+    return UnicyclePlant(nominal, brake=brake, variation=scenario.walker)
 
 
 def simulate(
@@ -119,7 +120,7 @@ def simulate(
         RunAborted: the run stopped early (a physics error, a non-finite state, Ctrl-C or
             SIGTERM); its ``result`` has the metrics and series up to the last tick made.
     """
-    plant = plant if plant is not None else make_plant(scenario.plant)
+    plant = plant if plant is not None else make_plant(scenario)
     walker = plant.params
     dt = scenario.control_period
     n_sub = substeps(dt, plant.physics_step)
@@ -127,7 +128,8 @@ def simulate(
     person_rng, onboard_rng = np.random.default_rng(scenario.seed).spawn(2)
     x0, y0, theta0 = scenario.initial_pose
     plant.reset(Pose(x0, y0, theta0))
-    onboard = Onboard(scenario, walker, path, onboard_rng, guidance=guidance)
+    # The on-board computer knows the nominal walker, not what is in its basket or the floor.
+    onboard = Onboard(scenario, _nominal_walker(), path, onboard_rng, guidance=guidance)
     person = Person(scenario.person, path, walker, dt, person_rng, s0=onboard.state.s)
     injector = onboard.faults
     length = path.length
@@ -191,6 +193,12 @@ def simulate(
     if aborted is not None:
         raise RunAborted(aborted[0], aborted[1], result) from aborted[1]
     return result
+
+
+def _nominal_walker() -> WalkerParams:
+    from friwalk_mj.model import walker_params
+
+    return walker_params()
 
 
 def _block(rows: np.ndarray, start: int, stop: int) -> dict[str, np.ndarray]:

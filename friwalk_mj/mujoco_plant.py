@@ -8,10 +8,28 @@ Frames: the reference point is the rear-axle mid-point, which is the chassis bod
 turned into world forces once per ``advance`` call with the chassis orientation at its start
 (at omega = 1 rad/s and 10 ms periods the force direction lags by at most 0.01 rad).
 
-Holding brake: a joint equality lock per rear wheel (``hold_left``/``hold_right``), engaged by
-``BrakeCommand.hold`` at the wheel's current angle and released when ``hold`` is false. It
-holds at any torque (a parking brake, not a Coulomb brake): engaging it on a rolling wheel stops
-the wheel within a few milliseconds (constraint time constant 5 ms).
+Brakes (``brake: BrakeModel``, default the MJCF's viscous damper):
+
+- viscous: the ``<damper>`` actuators, ctrl = ``BrakeCommand.level`` = b^b / b_max, torque
+  -kv ctrl alpha' exactly (kv = b_max; a ``BrakeModel.b_max`` other than the MJCF's is written into
+  the actuators' gain, and ``params.b_max`` follows). Holding brake: a joint equality lock per rear
+  wheel (``hold_left``/``hold_right``), engaged by ``BrakeCommand.hold`` at the wheel's current
+  angle and released when ``hold`` is false. It holds at any torque (a parking brake): engaging it
+  on a rolling wheel stops the wheel within a few milliseconds (constraint time constant 5 ms).
+- friction: a Coulomb brake, ``dof_frictionloss`` of each rear wheel dof = level * torque_max,
+  written every control tick (``set_brakes``); the dampers' ctrl is 0. MuJoCo's dof friction is a
+  box constraint: while the wheel slips its torque is exactly the capacity (solver tolerance),
+  at rest it is whatever holds the wheel, up to the capacity. Its softness is the wheel joints'
+  ``solreffriction="0.004 1"`` (time constant 2 h, the smallest MuJoCo accepts) and
+  ``solimpfriction`` d = 0.9999; the creep of a held wheel is then (1 - d)/d times its
+  unconstrained acceleration over the reference damping, measured 3.2e-5 rad/s (3 um/s at the rim)
+  under a push of 80 % of the capacity (0.4 N m of 0.5 N m); the walker itself creeps 0.07 mm/s
+  there, all of it the soft floor contacts (as with the lock). ``hold`` = level 1 on both wheels
+  (the friction brake holds by itself; no lock). No ``noslip_iterations`` anywhere: with
+  frictionloss and damping on one hinge it decelerates unphysically (libraries notes).
+
+Variations (``variation: WalkerVariation``): payload body, floor friction and tilted gravity,
+compiled in by :func:`~friwalk_mj.model.load_model`; ``params`` include the payload.
 """
 
 from __future__ import annotations
@@ -22,9 +40,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from controllers.brakes import BrakeModel
 from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
 from friwalk_mj import model as names
-from friwalk_mj.model import load_model, tip_over_angle, walker_params_from_model
+from friwalk_mj.model import WalkerVariation, load_model, tip_over_angle, walker_params_from_model
 from friwalk_mj.plant import BrakeCommand, GroundTruth, HandleForces, Pose
 from models import SCENE_XML
 
@@ -40,15 +59,24 @@ class MujocoPlant:
     through :meth:`set_brakes` and :meth:`apply_handle_forces`.
     """
 
-    def __init__(self, model_path: Path | None = None) -> None:
+    def __init__(
+        self,
+        model_path: Path | None = None,
+        brake: BrakeModel | None = None,
+        variation: WalkerVariation | None = None,
+    ) -> None:
+        """Compile the scene (with ``variation``) and set up the brake model.
+
+        Args:
+            model_path: MJCF scene (default ``models/scene.xml``).
+            brake: brake model; None = viscous with the MJCF's b_max (damper kv).
+            variation: payload, floor friction, slope; None = the MJCF as written.
+        """
         obj = mujoco.mjtObj
-        self._model = load_model(SCENE_XML if model_path is None else model_path)
+        self._variation = variation if variation is not None else WalkerVariation()
+        self._model = load_model(SCENE_XML if model_path is None else model_path, variation)
         # Fail loudly instead of MuJoCo's silent reset to qpos0 on a NaN or huge state.
         self._model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
-        self._data = mujoco.MjData(self._model)
-        self._params = walker_params_from_model(self._model)
-        self._tip_angle = tip_over_angle(self._model)
-        self._cos_tip = math.cos(self._tip_angle)
 
         def ident(kind: mujoco.mjtObj, name: str) -> int:
             index = mujoco.mj_name2id(self._model, kind, name)
@@ -56,7 +84,25 @@ class MujocoPlant:
                 raise ValueError(f"model has no {kind.name} named {name!r}")
             return index
 
-        m, d = self._model, self._data
+        m = self._model
+        self._brakes = (
+            ident(obj.mjOBJ_ACTUATOR, names.BRAKE_ACTUATOR_LEFT),
+            ident(obj.mjOBJ_ACTUATOR, names.BRAKE_ACTUATOR_RIGHT),
+        )
+        if brake is None:
+            brake = BrakeModel("viscous", b_max=walker_params_from_model(m).b_max)
+        elif brake.kind == "viscous":
+            # The damper's gain is [0, 0, -kv]: kv = b_max (walker_params_from_model reads it).
+            for act in self._brakes:
+                m.actuator_gainprm[act, 2] = -brake.b_max
+        self._brake = brake
+        self._friction = brake.kind == "friction"
+        self._data = mujoco.MjData(m)
+        d = self._data
+        self._params = walker_params_from_model(m)
+        self._tip_angle = tip_over_angle(m)
+        self._cos_tip = math.cos(self._tip_angle)
+
         self._chassis = ident(obj.mjOBJ_BODY, names.CHASSIS_BODY)
         self._home = ident(obj.mjOBJ_KEY, names.HOME_KEYFRAME)
         self._axle_site = ident(obj.mjOBJ_SITE, names.AXLE_MID_SITE)
@@ -65,10 +111,6 @@ class MujocoPlant:
         self._handle_sites = (
             ident(obj.mjOBJ_SITE, names.HANDLE_SITE_LEFT),
             ident(obj.mjOBJ_SITE, names.HANDLE_SITE_RIGHT),
-        )
-        self._brakes = (
-            ident(obj.mjOBJ_ACTUATOR, names.BRAKE_ACTUATOR_LEFT),
-            ident(obj.mjOBJ_ACTUATOR, names.BRAKE_ACTUATOR_RIGHT),
         )
         self._holds = (
             ident(obj.mjOBJ_EQUALITY, names.HOLD_EQUALITY_LEFT),
@@ -85,6 +127,9 @@ class MujocoPlant:
             ):
                 raise ValueError(f"equality {m.equality(hold).name!r} must lock its rear wheel")
         self._wheel_qpos0 = tuple(float(m.qpos0[m.jnt_qposadr[j]]) for j in wheel_joints)
+        self._wheel_dofs = tuple(int(m.jnt_dofadr[j]) for j in wheel_joints)
+        if self._friction and np.any(m.dof_frictionloss[list(self._wheel_dofs)]):
+            raise ValueError("the rear wheel joints must have no frictionloss of their own")
 
         # Views into data (stable for the life of data), read with float(view[0]).
         root = d.joint(names.ROOT_JOINT)
@@ -113,6 +158,16 @@ class MujocoPlant:
         return self._params
 
     @property
+    def brake(self) -> BrakeModel:
+        """The brake model (what ``BrakeCommand.level`` means)."""
+        return self._brake
+
+    @property
+    def variation(self) -> WalkerVariation:
+        """The walker/floor variation compiled into the model."""
+        return self._variation
+
+    @property
     def physics_step(self) -> float:
         """MuJoCo timestep [s]."""
         return float(self._model.opt.timestep)
@@ -136,9 +191,12 @@ class MujocoPlant:
 
         The chassis orientation is q = q_z(theta) * q_home (yaw about world z on top of the
         settled home pitch); its origin, the axle mid-point, is put at (x, y) at home height.
-        Time, inputs and warning counters are zero and the holding brakes released.
+        Time, inputs and warning counters are zero and all brakes released.
         """
         m, d = self._model, self._data
+        if self._friction:
+            for dof in self._wheel_dofs:
+                m.dof_frictionloss[dof] = 0.0
         mujoco.mj_resetDataKeyframe(m, d, self._home)
         self._home_quat[:] = self._root_qpos[3:7]
         yaw = np.array([math.cos(pose.theta / 2.0), 0.0, 0.0, math.sin(pose.theta / 2.0)])
@@ -155,12 +213,25 @@ class MujocoPlant:
         self._fresh = True
 
     def set_brakes(self, command: BrakeCommand) -> None:
-        """Brake levels as damper controls (ctrl = b^b / b_max); ``hold`` engages the locks.
+        """Apply a brake command until the next call.
 
-        A lock engages at the wheel's current angle alpha: eq_data[0] = alpha - alpha_0, so that
+        Viscous: levels as damper controls (ctrl = b^b / b_max); ``hold`` engages the locks. A
+        lock engages at the wheel's current angle alpha: eq_data[0] = alpha - alpha_0, so that
         the constraint alpha - alpha_0 = eq_data[0] holds the wheel where it is.
+        Friction: dof_frictionloss = level * torque_max on each rear wheel (torque_max on both
+        when ``hold``), damper ctrl 0.
         """
         d = self._data
+        if self._friction:
+            torque_max = self._brake.torque_max
+            levels = (1.0, 1.0) if command.hold else (command.level_left, command.level_right)
+            for dof, level in zip(self._wheel_dofs, levels, strict=True):
+                self._model.dof_frictionloss[dof] = level * torque_max
+            d.ctrl[self._brakes[0]] = 0.0
+            d.ctrl[self._brakes[1]] = 0.0
+            self._hold = command.hold
+            self._fresh = False
+            return
         d.ctrl[self._brakes[0]] = command.level_left
         d.ctrl[self._brakes[1]] = command.level_right
         if command.hold and not self._hold:
@@ -252,9 +323,11 @@ class MujocoPlant:
         body x axis, wrapped to (-pi, pi] [rad]. v, lateral_slip: world velocity of the site
         (``mj_objectVelocity``, world orientation) projected on the heading (cos theta, sin theta)
         and on its left normal [m/s]; omega: world-z angular velocity [rad/s]. tau_h from the
-        held handle forces by the spec 2.3 map. tau_b = damper ``actuator_force`` plus, while
-        held, the lock's constraint force efc_force on the wheel dof (the joint lock's Jacobian
-        row is +1 on that dof, so the force is the torque) [N m].
+        held handle forces by the spec 2.3 map. tau_b: viscous, the damper ``actuator_force``
+        plus, while held, the lock's constraint force efc_force on the wheel dof (the joint
+        lock's Jacobian row is +1 on that dof, so the force is the torque) [N m]; friction, the
+        efc_force of the wheel dof's friction row (also Jacobian +1): -capacity sgn(alpha')
+        while slipping, the holding torque at rest [N m].
         """
         m, d = self._model, self._data
         if not self._fresh:
@@ -270,7 +343,14 @@ class MujocoPlant:
         v_x, v_y = float(vel[3]), float(vel[4])
         position = d.site_xpos[self._axle_site]
         tau_b = [float(d.actuator_force[a]) for a in self._brakes]
-        if self._hold:
+        if self._friction:
+            friction_dof = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+            for row in range(d.ne, d.ne + d.nf):
+                if int(d.efc_type[row]) == friction_dof:
+                    for side, dof in enumerate(self._wheel_dofs):
+                        if int(d.efc_id[row]) == dof:
+                            tau_b[side] += float(d.efc_force[row])
+        elif self._hold:
             # Equality rows come first in the efc arrays; d.ne counts them.
             for row in range(d.ne):
                 for side, hold in enumerate(self._holds):

@@ -26,7 +26,7 @@ from controllers.walker import WalkerParams
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.plant import BrakeCommand, GroundTruth
 from friwalk_mj.sensors import Sensors, estimator_input
-from scenarios.scenario import Scenario
+from scenarios.scenario import Scenario, brake_model
 
 # Guidance diagnostics per tick: target_s, target_l, target_theta_tilde, V_target, V_d, u_n_d,
 # u_tilde, f, infeasible (NaN when the guidance is off).
@@ -64,8 +64,13 @@ class Onboard:
         self._guidance = guidance
         self.sensors = Sensors(scenario.sensors, sensor_rng, dt)
         self.faults = FaultInjector(scenario.faults, fault_rng, scenario.sensors.encoder_resolution)
+        self._brake = brake_model(scenario, walker)
         self._estimator = make_estimator(
-            scenario.estimator, walker, dt, **scenario.sensors.estimator_figures()
+            scenario.estimator,
+            walker,
+            dt,
+            **scenario.sensors.estimator_figures(),
+            brake=self._brake,
         )
         x0, y0, _ = scenario.initial_pose
         self.state = initial_state(path, x0, y0)
@@ -125,7 +130,7 @@ class Onboard:
         )  # fmt: skip
         previous = self.state
         self.state, out = guidance_step(
-            self._scenario.guidance, walker, self._path, dt, previous, inputs
+            self._scenario.guidance, walker, self._path, dt, previous, inputs, self._brake
         )
         levels = safe_levels(
             self._scenario.monitor,

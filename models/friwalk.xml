@@ -1,5 +1,6 @@
 <mujoco model="friwalk">
-  <!-- A four-wheel rollator guided only by viscous brakes on its two rear wheels.
+  <!-- A four-wheel rollator guided only by brakes on its two rear wheels (viscous dampers here;
+       a friction brake is the wheel joints' frictionloss, set at run time).
        Chassis frame: origin at the rear-axle mid-point at axle height, x forward, y left, z up.
        Every physical choice is explained in README.md. -->
   <compiler angle="radian" autolimits="true"/>
@@ -11,9 +12,12 @@
       <default class="collision">
         <geom group="3" condim="3" friction="1" solref="0.005 1"/>
         <!-- Rear wheels: hinge damping = rolling resistance b_w. The collision sphere gives one
-             contact under the hub; a cylinder's two rim contacts lock its yaw (README). -->
+             contact under the hub; a cylinder's two rim contacts lock its yaw (README).
+             solreffriction/solimpfriction: the friction brake (dof_frictionloss, set at run
+             time; zero here) as hard as MuJoCo allows: time constant 2 h, impedance 0.9999. -->
         <default class="wheel">
-          <joint axis="0 1 0" damping="0.1"/>
+          <joint axis="0 1 0" damping="0.1" solreffriction="0.004 1"
+            solimpfriction="0.9999 0.99999 0.001 0.5 2"/>
           <geom type="sphere" size="0.1"/>
         </default>
         <default class="caster_wheel">

@@ -17,11 +17,14 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from controllers.brakes import BrakeModel
 from controllers.estimation import ESTIMATOR_KINDS
 from controllers.guidance import GuidanceParams
 from controllers.monitor import MonitorParams
 from controllers.path import Path
+from controllers.walker import WalkerParams
 from friwalk_mj.faults import FaultParams
+from friwalk_mj.model import WalkerVariation
 from friwalk_mj.people import PersonParams
 from friwalk_mj.sensors import SensorParams
 
@@ -61,7 +64,11 @@ class Scenario:
         initial_pose: (x [m], y [m], theta [rad]) of the rear-axle mid-point, at rest.
         person: the scripted person.
         guidance: the brake guidance parameters.
-        plant: ``unicycle`` (the paper's model) or ``mujoco``.
+        plant: ``mujoco`` (the MJCF walker) or ``unicycle`` (the paper's model of the same walker).
+        brake: ``viscous`` (the paper's eq. 9: torque up to b_max |wheel speed|) or ``friction``
+            (an electromagnetic brake: torque up to ``brake_torque_max`` at any speed, holds at rest).
+        brake_torque_max: friction brake capacity per wheel [N m].
+        walker: payload, floor friction and slope (the walker itself is models/friwalk.xml).
         estimator: where the guidance gets wheel speeds and human torques: ``coupled`` (one
             Kalman filter over both wheels with the full wheel-coordinate model), ``paper`` (the
             paper's per-wheel filters), or ``oracle`` (the plant's true values, for comparison).
@@ -82,6 +89,9 @@ class Scenario:
     person: PersonParams = field(default_factory=PersonParams)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
     plant: Literal["unicycle", "mujoco"] = "mujoco"
+    brake: Literal["viscous", "friction"] = "viscous"
+    brake_torque_max: float = 1.0
+    walker: WalkerVariation = field(default_factory=WalkerVariation)
     estimator: Literal["coupled", "paper", "oracle"] = "coupled"
     sensors: SensorParams = field(default_factory=SensorParams)
     faults: FaultParams = field(default_factory=FaultParams)
@@ -98,10 +108,15 @@ class Scenario:
             raise ScenarioError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         if len(self.initial_pose) != 3 or not all(math.isfinite(v) for v in self.initial_pose):
             raise ScenarioError(f"initial_pose must be 3 finite numbers, got {self.initial_pose!r}")
-        for name in ("duration", "control_period", "goal_tolerance"):
+        for name in ("duration", "control_period", "goal_tolerance", "brake_torque_max"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ScenarioError(f"{name} must be finite and > 0, got {value!r}")
+
+
+def brake_model(scenario: Scenario, walker: WalkerParams) -> BrakeModel:
+    """The scenario's brake on this walker (b_max from the walker, the capacity from the scenario)."""
+    return BrakeModel(kind=scenario.brake, b_max=walker.b_max, torque_max=scenario.brake_torque_max)
 
 
 def to_dict(scenario: Scenario) -> dict[str, Any]:

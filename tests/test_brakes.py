@@ -12,12 +12,19 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from controllers.brakes import (
+    BrakeModel,
     BrakeTorques,
+    brake_capacity,
     brake_coefficients,
+    brake_levels,
     feasible_range,
+    feasible_range_capacity,
+    holding_torque,
     rocb_factor,
     solve_box,
     solve_ocb,
+    solve_ocb_brake,
+    solve_ocb_capacity,
 )
 
 GAMMAS = (0.0, 0.5, 1.0)
@@ -469,3 +476,236 @@ def test_property_rocb_factor_in_unit_interval(lateral, theta, t_d) -> None:
     assert 0.0 <= f <= 1.0
     if 0.5 * (lateral * lateral + theta * theta) >= t_d:
         assert f == 1.0
+
+
+# ----------------------------------------------------------------------------- brake models
+
+
+def test_brake_model_is_validated() -> None:
+    assert BrakeModel() == BrakeModel("viscous", 0.1, 1.0)
+    with pytest.raises(ValueError, match="kind"):
+        BrakeModel("magnetic")  # type: ignore[arg-type]
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="b_max"):
+            BrakeModel("viscous", b_max=bad)
+        with pytest.raises(ValueError, match="torque_max"):
+            BrakeModel("friction", torque_max=bad)
+
+
+def test_brake_capacity_per_model() -> None:
+    viscous, friction = BrakeModel("viscous", b_max=0.2), BrakeModel("friction", torque_max=0.7)
+    assert brake_capacity(viscous, -3.0) == pytest.approx(0.6)
+    assert brake_capacity(viscous, 0.0) == 0.0
+    for bad in (math.nan, math.inf, -math.inf):
+        assert brake_capacity(viscous, bad) == 0.0
+    assert brake_capacity(BrakeModel("viscous", b_max=1e300), 1e300) == 0.0  # overflow
+    for w in (0.0, -3.0, 1e-9, math.nan):
+        assert brake_capacity(friction, w) == 0.7
+
+
+def _capacity_box(w: float, capacity: float) -> tuple[float, float]:
+    """Reference box: between 0 and -sgn(w) capacity; {0} at rest."""
+    if w > 0.0:
+        return (-capacity, 0.0)
+    if w < 0.0:
+        return (0.0, capacity)
+    return (0.0, 0.0)
+
+
+def _capacity_instances(rng: np.random.Generator, n: int, kind: str):
+    w_l, w_r = _random_speeds(rng, n), _random_speeds(rng, n)
+    b_max = 10.0 ** rng.uniform(-2.0, 0.0, n)
+    if kind == "viscous":
+        cap_l, cap_r = b_max * np.abs(w_l), b_max * np.abs(w_r)
+    else:
+        torque_max = 10.0 ** rng.uniform(-1.0, 0.5, n)
+        cap_l = torque_max * rng.uniform(0.0, 1.0, n) * (rng.random(n) < 0.9)
+        cap_r = torque_max * rng.uniform(0.0, 1.0, n) * (rng.random(n) < 0.9)
+    boxes = [
+        (_capacity_box(float(a), float(c)), _capacity_box(float(b), float(d)))
+        for a, b, c, d in zip(w_l, w_r, cap_l, cap_r, strict=True)
+    ]
+    return w_l, w_r, cap_l, cap_r, boxes, b_max
+
+
+@pytest.mark.parametrize("kind", ["viscous", "friction"])
+@pytest.mark.parametrize("seed", [50, 51])
+def test_generalised_ocb_matches_linprog(kind: str, seed: int) -> None:
+    """solve_ocb_capacity against the LP optimum (cost and both tie-breaks), both brake models."""
+    rng = np.random.default_rng(seed)
+    n = 1500
+    w_l, w_r, cap_l, cap_r, boxes, b_max = _capacity_instances(rng, n, kind)
+    diffs = []
+    for (bl, br), which, x in zip(boxes, rng.integers(0, 4, n), rng.random(n), strict=True):
+        lo, hi = br[0] - bl[1], br[1] - bl[0]
+        diffs.append([lo + (hi - lo) * x, lo, hi, 0.0][which])
+    lp = _batched_ocb_lp(boxes, diffs)
+    lp_left = _batched_ocb_lp(boxes, diffs, weights=(1.0, 0.0))
+    lp_right = _batched_ocb_lp(boxes, diffs, weights=(0.0, 1.0))
+    n_mixed = n_rest = 0
+    for i, ((bl, br), diff) in enumerate(zip(boxes, diffs, strict=True)):
+        tol = 1e-9 * _scale(bl, br, diff)
+        lp_cost = abs(lp[i, 0]) + abs(lp[i, 1])
+        args = (float(w_l[i]), float(w_r[i]), diff, float(cap_l[i]), float(cap_r[i]))
+        for gamma in GAMMAS:
+            tau = solve_ocb_capacity(*args, gamma)
+            assert tau.feasible, (i, gamma)
+            _check_constraints(tau, bl, br, diff)
+            assert abs(abs(tau.tau_left) + abs(tau.tau_right) - lp_cost) <= tol, (i, gamma)
+            if gamma == 1.0:
+                assert abs(abs(tau.tau_left) - abs(lp_left[i, 0])) <= tol, i
+            if gamma == 0.0:
+                assert abs(abs(tau.tau_right) - abs(lp_right[i, 1])) <= tol, i
+        n_mixed += int(w_l[i] * w_r[i] < 0.0)
+        n_rest += int(w_l[i] == 0.0 or w_r[i] == 0.0)
+        if kind == "viscous":
+            # Capacities b_max |w|: the same answer as the viscous OCB, bit for bit.
+            expected = solve_ocb(float(w_l[i]), float(w_r[i]), diff, float(b_max[i]))
+            assert solve_ocb_capacity(*args) == expected
+    assert n_mixed > 300 and n_rest > 200
+
+
+@pytest.mark.parametrize("kind", ["viscous", "friction"])
+def test_generalised_ocb_best_effort_is_the_nearest_vertex(kind: str) -> None:
+    rng = np.random.default_rng(52)
+    w_l, w_r, cap_l, cap_r, boxes, _ = _capacity_instances(rng, 1000, kind)
+    for i, (bl, br) in enumerate(boxes):
+        lo, hi = br[0] - bl[1], br[1] - bl[0]
+        above = bool(rng.random() < 0.5)
+        diff = hi + float(10.0 ** rng.uniform(-6, 1)) if above else lo - 0.5
+        tau = solve_ocb_capacity(
+            float(w_l[i]), float(w_r[i]), diff, float(cap_l[i]), float(cap_r[i])
+        )
+        assert not tau.feasible
+        assert (tau.tau_left, tau.tau_right) == ((bl[0], br[1]) if above else (bl[1], br[0]))
+        if i < 200:
+            err = _relaxed_lp_error(bl, br, diff)
+            assert abs(tau.tau_right - tau.tau_left - diff) <= err + 1e-9 * (1 + err)
+
+
+def test_capacity_form_is_exactly_solve_ocb_for_viscous_capacities() -> None:
+    rng = np.random.default_rng(53)
+    viscous = BrakeModel("viscous", b_max=0.1)
+    speeds = [*(float(x) for x in _random_speeds(rng, 300)), math.nan, math.inf, -math.inf]
+    for w_l in speeds:
+        w_r = float(rng.choice(speeds))
+        lo, hi = feasible_range(w_l, w_r, 0.1)
+        for diff in (lo, hi, 0.5 * (lo + hi), hi + 1.0, math.nan):
+            for gamma in GAMMAS:
+                expected = solve_ocb(w_l, w_r, diff, 0.1, gamma)
+                assert solve_ocb_brake(viscous, w_l, w_r, diff, gamma) == expected
+                cap = (brake_capacity(viscous, w_l), brake_capacity(viscous, w_r))
+                assert solve_ocb_capacity(w_l, w_r, diff, *cap, gamma) == expected
+        cap = (brake_capacity(viscous, w_l), brake_capacity(viscous, w_r))
+        assert feasible_range_capacity(w_l, w_r, *cap) == pytest.approx(
+            feasible_range(w_l, w_r, 0.1), rel=1e-15, abs=0.0
+        )
+
+
+def test_a_friction_brake_at_rest_cannot_steer() -> None:
+    """Documented choice: at rest the box is {0}; the capacity is a holding force only."""
+    # Left wheel at rest, right rolling forward: only the right brake acts.
+    assert solve_ocb_capacity(0.0, 1.0, -0.3, 1.0, 1.0) == BrakeTorques(0.0, -0.3, True)
+    assert solve_ocb_capacity(0.0, 1.0, 0.3, 1.0, 1.0) == BrakeTorques(0.0, 0.0, False)
+    assert feasible_range_capacity(0.0, 0.0, 1.0, 1.0) == (0.0, 0.0)
+    # Full authority at any speed, however slow (the caller zeroes speeds below resolution).
+    assert solve_ocb_capacity(1e-6, 1e-6, 0.8, 1.0, 1.0) == BrakeTorques(-0.8, 0.0, True)
+    friction = BrakeModel("friction", torque_max=1.0)
+    res = 0.0175
+    assert solve_ocb_brake(friction, 0.01, 0.01, 0.8, 1.0, res) == BrakeTorques(0.0, 0.0, False)
+    assert solve_ocb_brake(friction, 0.02, 0.02, 0.8, 1.0, res) == BrakeTorques(-0.8, 0.0, True)
+    assert solve_ocb_brake(friction, 0.02, -0.02, 2.5, 1.0, res) == BrakeTorques(-1.0, 1.0, False)
+    # A non-finite speed has no trustworthy sign: that brake is released.
+    for bad in (math.nan, math.inf, -math.inf):
+        assert solve_ocb_capacity(bad, 1.0, -0.3, 1.0, 1.0) == BrakeTorques(0.0, -0.3, True)
+
+
+def test_holding_torque_is_the_static_branch() -> None:
+    assert holding_torque(0.4, 0.5) == (-0.4, True)
+    assert holding_torque(-0.5, 0.5) == (0.5, True)
+    assert holding_torque(0.6, 0.5) == (-0.5, False)
+    assert holding_torque(-0.6, 0.5) == (0.5, False)
+    assert holding_torque(0.0, 0.0) == (0.0, True)
+    assert holding_torque(1e-9, 0.0) == (0.0, False)  # a viscous brake never holds
+    assert holding_torque(math.nan, 0.5) == (0.0, False)
+    assert holding_torque(math.inf, 0.5) == (-0.5, False)
+
+
+def test_brake_levels_invert_each_model() -> None:
+    res = 0.0175
+    viscous, friction = BrakeModel("viscous", b_max=0.2), BrakeModel("friction", torque_max=0.8)
+    rng = np.random.default_rng(54)
+    for _ in range(1000):
+        w_l, w_r = (float(x) for x in rng.uniform(-3, 3, 2))
+        diff = float(rng.uniform(-1.0, 1.0))
+        for model in (viscous, friction):
+            tau = solve_ocb_brake(model, w_l, w_r, diff, 1.0, res)
+            levels = brake_levels(model, tau.tau_left, tau.tau_right, w_l, w_r, res)
+            for level, t, w in zip(levels, (tau.tau_left, tau.tau_right), (w_l, w_r), strict=True):
+                assert 0.0 <= level <= 1.0
+                if model is viscous:
+                    delivered = -level * model.b_max * w if abs(w) >= res else 0.0
+                else:
+                    delivered = -math.copysign(level * model.torque_max, w)
+                assert delivered == pytest.approx(t, rel=1e-12, abs=1e-15)
+    # Viscous: exactly brake_coefficients / b_max.
+    b = brake_coefficients(-0.05, -0.3, 1.0, 2.0, 0.2, res)
+    assert brake_levels(viscous, -0.05, -0.3, 1.0, 2.0, res) == (b[0] / 0.2, b[1] / 0.2)
+    # Friction: |tau| / torque_max, clipped; 0 for a torque that would push a moving wheel.
+    assert brake_levels(friction, -0.4, 2.0, 1.0, 1.0, res) == (0.5, 0.0)
+    assert brake_levels(friction, -0.4, 0.4, 0.0, 0.01, res) == (0.5, 0.5)  # at rest: holding
+    assert brake_levels(friction, math.nan, -0.4, 1.0, math.nan, res) == (0.0, 0.0)
+
+
+def test_new_functions_validate_their_parameters() -> None:
+    model = BrakeModel("friction")
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match="capacity_left"):
+            solve_ocb_capacity(1.0, 1.0, 0.0, bad, 1.0)
+        with pytest.raises(ValueError, match="capacity_right"):
+            solve_ocb_capacity(1.0, 1.0, 0.0, 1.0, bad)
+        with pytest.raises(ValueError, match="capacity"):
+            holding_torque(0.1, bad)
+        with pytest.raises(ValueError, match="speed_resolution"):
+            brake_levels(model, 0.0, 0.0, 1.0, 1.0, bad)
+        with pytest.raises(ValueError, match="speed_resolution"):
+            solve_ocb_brake(model, 1.0, 1.0, 0.0, 1.0, bad)
+    with pytest.raises(ValueError, match="gamma"):
+        solve_ocb_capacity(1.0, 1.0, 0.0, 1.0, 1.0, 1.5)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    kind=st.sampled_from(["viscous", "friction"]),
+    tau_l=anything,
+    tau_r=anything,
+    w_l=anything,
+    w_r=anything,
+    scale=st.floats(min_value=1e-12, max_value=1e12),
+    resolution=st.floats(min_value=0.0, max_value=1e3),
+)
+def test_property_brake_levels_finite_in_unit_interval(
+    kind, tau_l, tau_r, w_l, w_r, scale, resolution
+) -> None:
+    model = BrakeModel(kind, b_max=scale, torque_max=scale)
+    for level in brake_levels(model, tau_l, tau_r, w_l, w_r, resolution):
+        assert math.isfinite(level)
+        assert 0.0 <= level <= 1.0
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    w_l=speeds,
+    w_r=speeds,
+    diff=anything,
+    cap_l=st.floats(min_value=0.0, max_value=1e6),
+    cap_r=st.floats(min_value=0.0, max_value=1e6),
+    gamma=gammas,
+)
+def test_property_capacity_torques_in_box(w_l, w_r, diff, cap_l, cap_r, gamma) -> None:
+    tau = solve_ocb_capacity(w_l, w_r, diff, cap_l, cap_r, gamma)
+    for t, w, c in ((tau.tau_left, w_l, cap_l), (tau.tau_right, w_r, cap_r)):
+        assert math.isfinite(t)
+        assert t * w <= 0.0 and abs(t) <= c
+        if w == 0.0:
+            assert t == 0.0

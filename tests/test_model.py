@@ -14,6 +14,7 @@ import pytest
 from friwalk_mj import model as names
 from friwalk_mj.model import (
     ModelError,
+    WalkerVariation,
     home_data,
     load_model,
     tip_over_angle,
@@ -108,13 +109,18 @@ def test_every_constant_names_an_element_and_every_element_is_named(model: mujoc
         "_SENSOR": mujoco.mjtObj.mjOBJ_SENSOR,
         "_KEYFRAME": mujoco.mjtObj.mjOBJ_KEY,
     }
+    # Elements that only a WalkerVariation adds.
+    varied = load_model(variation=WalkerVariation(payload_mass=1.0))
+    variation_only = {"PAYLOAD_BODY"}
     checked = 0
     for constant, value in vars(names).items():
         if not constant.isupper() or constant.startswith("_") or not isinstance(value, str):
             continue
         kinds = [kind for suffix, kind in prefixes.items() if suffix in constant]
         assert len(kinds) == 1, f"constant {constant} has no recognised kind"
-        assert mujoco.mj_name2id(model, kinds[0], value) >= 0, f"{constant} = {value!r} not found"
+        found = mujoco.mj_name2id(model, kinds[0], value) >= 0
+        assert found != (constant in variation_only), f"{constant} = {value!r}"
+        assert mujoco.mj_name2id(varied, kinds[0], value) >= 0, f"{constant} = {value!r} not found"
         checked += 1
     assert checked >= 30
     for count, accessor in (

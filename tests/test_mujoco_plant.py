@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
+from controllers.brakes import BrakeModel
 from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
 from friwalk_mj import model as names
 from friwalk_mj.model import load_model, walker_params_from_model
@@ -67,6 +68,7 @@ def wheel_centre_slip(plant: MujocoPlant) -> list[float]:
 def test_is_a_plant_with_model_parameters(plant: MujocoPlant) -> None:
     assert isinstance(plant, Plant)
     assert plant.params == walker_params_from_model(load_model())
+    assert plant.brake == BrakeModel("viscous", b_max=plant.params.b_max)
     assert plant.physics_step == 0.002
     assert round(0.01 / plant.physics_step) == STEPS_PER_PERIOD
 
@@ -246,9 +248,10 @@ def test_casters_realign_from_nearly_reversed(plant: MujocoPlant) -> None:
     assert abs(plant.truth().pose.theta) < 1e-6
 
 
-def test_truth_does_not_perturb_the_simulation() -> None:
+@pytest.mark.parametrize("brake", [None, BrakeModel("friction", torque_max=0.5)])
+def test_truth_does_not_perturb_the_simulation(brake: BrakeModel | None) -> None:
     """truth() refreshes derived fields only: the trajectory is bit-identical with or without it."""
-    observed, blind = MujocoPlant(), MujocoPlant()
+    observed, blind = MujocoPlant(brake=brake), MujocoPlant(brake=brake)
     for run in (observed, blind):
         run.reset(Pose(0.3, -0.2, 0.4))
         push(run, 6.0, 4.0)

@@ -30,7 +30,11 @@ def test_quick_reproduce_writes_every_figure_and_the_table(tmp_path: Path, capsy
         assert row in table
     assert "Largest uncooperative push held" in table
     results = json.loads((tmp_path / "results.json").read_text())
-    assert set(results["guided"]) == {"paper-cooperative", "paper-cooperative-tight", "paper-uncooperative"}
+    assert set(results["guided"]) == {
+        "paper-cooperative",
+        "paper-cooperative-tight",
+        "paper-uncooperative",
+    }
 
 
 def test_reproduce_validates_overrides_first(tmp_path: Path, capsys) -> None:
@@ -41,14 +45,25 @@ def test_reproduce_validates_overrides_first(tmp_path: Path, capsys) -> None:
 @pytest.mark.slow
 def test_full_reproduce_shows_the_papers_claims(tmp_path: Path) -> None:
     """The claims of the paper's section V that hold in MuJoCo (see README, Results)."""
-    results = reproduce(tmp_path, ReproduceConfig(holding_speeds=(0.3, 0.6), speed_gains=(0.25, 4.0)), progress=False)
+    results = reproduce(
+        tmp_path,
+        ReproduceConfig(holding_speeds=(0.3, 0.6), speed_gains=(0.25, 4.0)),
+        progress=False,
+    )
     g, u = results["guided"], results["unguided"]
-    loose, tight, unco = g["paper-cooperative"], g["paper-cooperative-tight"], g["paper-uncooperative"]
+    loose, tight, unco = (
+        g["paper-cooperative"],
+        g["paper-cooperative-tight"],
+        g["paper-uncooperative"],
+    )
     # T_d = 0.5: after the transient V stays below T_d.
     assert loose["completed"] and loose["fraction_V_below_Td"] == 1.0
     # T_d = 0.02: tighter after the transient, more braking, longer walk.
     assert tight["completed"]
-    assert tight["mean_abs_lateral_error_after_transient_m"] < loose["mean_abs_lateral_error_after_transient_m"]
+    assert (
+        tight["mean_abs_lateral_error_after_transient_m"]
+        < loose["mean_abs_lateral_error_after_transient_m"]
+    )
     assert tight["brake_energy_J"] > loose["brake_energy_J"]
     assert tight["completion_time_s"] > loose["completion_time_s"]
     # The uncooperative person is held near the path with guidance, lost without.
