@@ -188,4 +188,5 @@ class FaultInjector:
         return HandleForces(
             left=(forces.left[0] + fault.force, forces.left[1]),
             right=(forces.right[0] + fault.force, forces.right[1]),
+            down=forces.down,
         )

@@ -274,14 +274,15 @@ class MujocoPlant:
         rot = self._chassis_xmat
         r00, r01, r10, r11, r20, r21 = rot[0], rot[1], rot[3], rot[4], rot[6], rot[7]
         force = self._force
+        down = self._forces.down
         for (f_x, f_y), point in zip(
             (self._forces.left, self._forces.right), self._handle_xpos, strict=True
         ):
-            if f_x == 0.0 and f_y == 0.0:
+            if f_x == 0.0 and f_y == 0.0 and down == 0.0:
                 continue
             force[0] = r00 * f_x + r01 * f_y
             force[1] = r10 * f_x + r11 * f_y
-            force[2] = r20 * f_x + r21 * f_y
+            force[2] = r20 * f_x + r21 * f_y - down
             mujoco.mj_applyFT(m, d, force, self._zero3, point, self._chassis, d.qfrc_applied)
         mujoco.mj_step(m, d, nstep=n_steps)
         self._fresh = False

@@ -57,6 +57,8 @@ class PersonParams:
         steady_force: steady: forward force on each handle [N].
         push_max: largest forward force per handle [N].
         pull_max: largest backward force per handle [N].
+        lean_force: vertical load on each handle from leaning on the walker [N]. The paper's
+            person has none (0); rollator users typically put 10-20 % of their weight on it.
     """
 
     kind: PersonKind = "cooperative"
@@ -69,6 +71,7 @@ class PersonParams:
     steady_force: float = 5.0
     push_max: float = 40.0
     pull_max: float = 20.0
+    lean_force: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in PERSON_KINDS:
@@ -81,6 +84,7 @@ class PersonParams:
             "divergence_angle",
             "push_max",
             "pull_max",
+            "lean_force",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -146,4 +150,8 @@ class Person:
         tau_l, tau_r = self.wheel_torques(truth)
         (f_l, _), (f_r, _) = wheel_torques_to_handle_forces(tau_l, tau_r, self._walker)
         lo, hi = -self.params.pull_max, self.params.push_max
-        return HandleForces(left=(min(max(f_l, lo), hi), 0.0), right=(min(max(f_r, lo), hi), 0.0))
+        return HandleForces(
+            left=(min(max(f_l, lo), hi), 0.0),
+            right=(min(max(f_r, lo), hi), 0.0),
+            down=self.params.lean_force,
+        )

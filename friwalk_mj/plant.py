@@ -47,11 +47,16 @@ class BrakeCommand:
 class HandleForces:
     """The person's forces on the walker at the left and right handle sites.
 
-    Each is (F_x, F_y) [N] in the walker's body frame (x forward, y left).
+    Each is (F_x, F_y) [N] in the walker's body frame (x forward, y left). ``down`` is the
+    vertical load the person puts on each handle by leaning on it [N, >= 0]: it does no work in
+    the planar motion (no wheel torque, spec 2.3) but loads the rear wheels, which is what keeps
+    them from slipping and the walker from pitching under a strong horizontal push. The ideal
+    plant, which has no pitch or contact, ignores it.
     """
 
     left: tuple[float, float] = (0.0, 0.0)
     right: tuple[float, float] = (0.0, 0.0)
+    down: float = 0.0
 
 
 @dataclass(frozen=True)
