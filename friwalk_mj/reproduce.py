@@ -6,10 +6,13 @@ Runs, on the MuJoCo walker with the scenario's estimator (encoders only, by defa
 - the holding limit: the largest uncooperative push A [N m] that the guidance holds (completes the
   path within the tunnel) against the person's walking speed, by bisection on A;
 - the T_d = 0.02 / T_d = 0.5 completion-time ratio against how hard the person regulates its speed
-  (its speed gain k5), instead of one person picked to match the paper's 25 s and 32 s.
+  (its speed gain k5), instead of one person picked to match the paper's 25 s and 32 s;
+- both brake models (the paper's viscous brake and a friction brake of ``friction_capacity``):
+  the three scenarios, the holding limit, and the walk time against the uncooperative push
+  (where the paper's "over 500 s" can appear).
 
 Writes PNG figures (fig5_paths, fig6_brakes, fig7_V, fig8_uncooperative, holding_limit,
-time_ratio), results.md and results.json into the output folder.
+time_ratio, walk_time_vs_push), results.md and results.json into the output folder.
 """
 
 from __future__ import annotations
@@ -45,6 +48,9 @@ class ReproduceConfig:
         push_high: upper end of the bisection on the push A [N m].
         bisection_steps: halvings of the push interval (resolution push_high / 2^steps).
         speed_gains: person's speed gains k5 for the time-ratio study [1/s].
+        friction_capacity: capacity per wheel of the friction brake compared [N m].
+        pushes: uncooperative pushes A for the walk-time study [N m].
+        long_duration: time allowed to the walk-time runs [s].
         horizon: if set, every run is cut to this many seconds (a quick check, not results).
     """
 
@@ -53,6 +59,9 @@ class ReproduceConfig:
     push_high: float = 1.2
     bisection_steps: int = 6
     speed_gains: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0)
+    friction_capacity: float = 1.0
+    pushes: tuple[float, ...] = (0.1, 0.2, 0.3, 0.5, 0.8, 1.0, 1.2, 1.4)
+    long_duration: float = 900.0
     horizon: float | None = None
 
     @classmethod
@@ -62,6 +71,7 @@ class ReproduceConfig:
             holding_speeds=(0.6,),
             bisection_steps=1,
             speed_gains=(1.0,),
+            pushes=(0.3,),
             horizon=6.0,
         )
 
@@ -70,6 +80,16 @@ def _cut(scenario: Scenario, config: ReproduceConfig) -> Scenario:
     if config.horizon is None:
         return scenario
     return dataclasses.replace(scenario, duration=min(scenario.duration, config.horizon))
+
+
+def _with_brake(scenario: Scenario, brake: str, config: ReproduceConfig) -> Scenario:
+    return dataclasses.replace(scenario, brake=brake, brake_torque_max=config.friction_capacity)
+
+
+def _with_push(scenario: Scenario, push: float) -> Scenario:
+    return dataclasses.replace(
+        scenario, person=dataclasses.replace(scenario.person, push_amplitude=push)
+    )
 
 
 def _held(result: RunResult, tunnel: float) -> bool:
@@ -129,7 +149,7 @@ def reproduce(
         n: _cut(scenarios.with_overrides(scenarios.get(n), base_overrides), config) for n in names
     }
     n_holding = len(config.holding_speeds) * config.bisection_steps
-    total = 3 * 3 + n_holding + 2 * len(config.speed_gains)
+    total = 4 * 3 + 2 * n_holding + 2 * len(config.speed_gains) + 2 * len(config.pushes)
     bar = tqdm(total=total, desc="reproduce", unit="run", disable=not progress)
 
     def run(scenario: Scenario, guidance: bool = True) -> RunResult:
@@ -141,9 +161,29 @@ def reproduce(
     guided = {n: run(base[n]) for n in names}
     unguided = {n: run(base[n], guidance=False) for n in names}
     ideal = {n: run(dataclasses.replace(base[n], plant="unicycle")) for n in names}
+    friction = {n: run(_with_brake(base[n], "friction", config)) for n in names}
     limits = [
         holding_limit(base["paper-uncooperative"], v, config, run) for v in config.holding_speeds
     ]
+    friction_base = _with_brake(base["paper-uncooperative"], "friction", config)
+    friction_limits = [
+        holding_limit(
+            friction_base, v, dataclasses.replace(config, push_high=2.0 * config.push_high), run
+        )
+        for v in config.holding_speeds
+    ]
+    long_base = _cut(
+        dataclasses.replace(base["paper-uncooperative"], duration=config.long_duration), config
+    )
+    walk_times = {
+        brake: [
+            run(_with_push(_with_brake(long_base, brake, config), push)).metrics[
+                "completion_time_s"
+            ]
+            for push in config.pushes
+        ]
+        for brake in ("viscous", "friction")
+    }
     ratios = []
     for k5 in config.speed_gains:
         times = {}
@@ -169,8 +209,13 @@ def reproduce(
         "ideal_guided": {n: ideal[n].metrics for n in names},
         "holding_limit": limits,
         "time_ratio": ratios,
+        "friction_guided": {n: friction[n].metrics for n in names},
+        "friction_capacity_Nm": config.friction_capacity,
+        "friction_holding_limit": friction_limits,
+        "walk_time_vs_push": {"pushes_Nm": list(config.pushes), **walk_times},
     }
     _figures(out, base, guided, unguided, limits, ratios)
+    _brake_figures(out, limits, friction_limits, results["walk_time_vs_push"], config)
     write_json(out / "results.json", _jsonable(results))
     (out / "results.md").write_text(render_results(results))
     return results
@@ -194,6 +239,47 @@ def _fmt(value: Any, digits: int = 2) -> str:
     if isinstance(value, int):
         return str(value)
     return f"{value:.{digits}f}"
+
+
+def _brake_figures(out: Path, viscous, friction, walk, config: ReproduceConfig) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for rows, label in ((viscous, "viscous brake (paper)"), (friction, "friction brake")):
+        ax.plot(
+            [r["speed_m_s"] for r in rows],
+            [r["largest_push_held_Nm"] for r in rows],
+            "o-",
+            label=label,
+        )
+    ax.set_xlabel("person's desired walking speed [m/s]")
+    ax.set_ylabel("largest uncooperative push held A [N m]")
+    ax.set_title(
+        f"Holding limit by brake model (friction capacity {config.friction_capacity} N m)",
+        fontsize=10,
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "holding_limit_by_brake.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for brake in ("viscous", "friction"):
+        times = [t if t is not None else np.nan for t in walk[brake]]
+        ax.semilogy(walk["pushes_Nm"], times, "o-", label=f"{brake} brake")
+    ax.axhline(500, color="red", ls="--", lw=1, label="paper: over 500 s")
+    ax.set_xlabel("uncooperative turning push A [N m]")
+    ax.set_ylabel("time to complete the path [s] (gaps: not held)")
+    ax.set_title("Walk time against the uncooperative push (MuJoCo)", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "walk_time_vs_push.png", dpi=110)
+    plt.close(fig)
 
 
 def render_results(results: dict[str, Any]) -> str:
@@ -247,6 +333,45 @@ def render_results(results: dict[str, Any]) -> str:
             f"| {row['k5']:.2f} | {_fmt(row['time_T_d_0.5_s'], 1)} | "
             f"{_fmt(row['time_T_d_0.02_s'], 1)} | {_fmt(row['ratio'], 3)} |"
         )
+    cap = results["friction_capacity_Nm"]
+    lines += [
+        "",
+        f"## Brake models: viscous (paper) against friction ({cap} N m per wheel), MuJoCo, guided",
+        "",
+        "| run | brake | completed in [s] | mean abs(l) after transient [m] | max abs(l) [m] | "
+        "brake energy [J] | interventions |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for group, brake in (("guided", "viscous"), ("friction_guided", "friction")):
+        for name, m in results[group].items():
+            lines.append(
+                f"| {name} | {brake} | {_fmt(m['completion_time_s'], 1)} | "
+                f"{_fmt(m['mean_abs_lateral_error_after_transient_m'], 3)} | "
+                f"{_fmt(m['max_abs_lateral_error_m'])} | {_fmt(m['brake_energy_J'])} | "
+                f"{m['brake_interventions']} |"
+            )
+    lines += [
+        "",
+        "| desired speed [m/s] | largest push held, viscous [N m] | largest push held, friction [N m] |",
+        "| --- | --- | --- |",
+    ]
+    for v_row, f_row in zip(
+        results["holding_limit"], results["friction_holding_limit"], strict=True
+    ):
+        lines.append(
+            f"| {v_row['speed_m_s']:.2f} | {v_row['largest_push_held_Nm']:.3f} | "
+            f"{f_row['largest_push_held_Nm']:.3f} |"
+        )
+    walk = results["walk_time_vs_push"]
+    lines += [
+        "",
+        "Walk time of the uncooperative person against its push (s; '-' = not held):",
+        "",
+        "| push A [N m] | viscous | friction |",
+        "| --- | --- | --- |",
+    ]
+    for push, t_v, t_f in zip(walk["pushes_Nm"], walk["viscous"], walk["friction"], strict=True):
+        lines.append(f"| {push:.2f} | {_fmt(t_v, 1)} | {_fmt(t_f, 1)} |")
     lines.append("")
     return "\n".join(lines)
 

@@ -17,6 +17,8 @@ FIGURES = (
     "fig8_uncooperative.png",
     "holding_limit.png",
     "time_ratio.png",
+    "holding_limit_by_brake.png",
+    "walk_time_vs_push.png",
 )
 
 
@@ -29,6 +31,7 @@ def test_quick_reproduce_writes_every_figure_and_the_table(tmp_path: Path, capsy
     for row in ("paper-cooperative |", "paper-cooperative-tight |", "paper-uncooperative |"):
         assert row in table
     assert "Largest uncooperative push held" in table
+    assert "Brake models: viscous (paper) against friction" in table
     results = json.loads((tmp_path / "results.json").read_text())
     assert set(results["guided"]) == {
         "paper-cooperative",
