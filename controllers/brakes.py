@@ -42,6 +42,8 @@ import math
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
+from controllers.errors import InvalidParameter
+
 __all__ = [
     "BRAKE_KINDS",
     "BrakeKind",
@@ -90,11 +92,13 @@ class BrakeModel:
 
     def __post_init__(self) -> None:
         if self.kind not in BRAKE_KINDS:
-            raise ValueError(f"BrakeModel.kind must be one of {BRAKE_KINDS}, got {self.kind!r}")
+            raise InvalidParameter(
+                f"BrakeModel.kind must be one of {BRAKE_KINDS}, got {self.kind!r}"
+            )
         for name in ("b_max", "torque_max"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0.0 < value < math.inf):
-                raise ValueError(f"BrakeModel.{name} must be finite and > 0, got {value!r}")
+                raise InvalidParameter(f"BrakeModel.{name} must be finite and > 0, got {value!r}")
 
     @property
     def is_friction(self) -> bool:
@@ -119,7 +123,7 @@ class BrakeTorques(NamedTuple):
 
 def _check_b_max(b_max: float) -> None:
     if not 0.0 < b_max < math.inf:
-        raise ValueError(f"b_max must be finite and > 0, got {b_max!r}")
+        raise InvalidParameter(f"b_max must be finite and > 0, got {b_max!r}")
 
 
 def _viscous_bound(b_max: float, wheel_speed: float) -> float:
@@ -213,11 +217,11 @@ def solve_box(
     l_lo, l_hi = box_left
     r_lo, r_hi = box_right
     if not -math.inf < l_lo <= 0.0 <= l_hi < math.inf:
-        raise ValueError(f"box_left must be finite with lo <= 0 <= hi, got {box_left!r}")
+        raise InvalidParameter(f"box_left must be finite with lo <= 0 <= hi, got {box_left!r}")
     if not -math.inf < r_lo <= 0.0 <= r_hi < math.inf:
-        raise ValueError(f"box_right must be finite with lo <= 0 <= hi, got {box_right!r}")
+        raise InvalidParameter(f"box_right must be finite with lo <= 0 <= hi, got {box_right!r}")
     if not 0.0 <= gamma <= 1.0:
-        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        raise InvalidParameter(f"gamma must be in [0, 1], got {gamma!r}")
     return _solve(l_lo, l_hi, r_lo, r_hi, torque_difference, gamma)
 
 
@@ -246,9 +250,9 @@ def solve_ocb(
         ValueError: if b_max is not finite and > 0, or gamma is outside [0, 1].
     """
     if not 0.0 < b_max < math.inf:
-        raise ValueError(f"b_max must be finite and > 0, got {b_max!r}")
+        raise InvalidParameter(f"b_max must be finite and > 0, got {b_max!r}")
     if not 0.0 <= gamma <= 1.0:
-        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        raise InvalidParameter(f"gamma must be in [0, 1], got {gamma!r}")
     # _viscous_bound inlined: this is the per-tick hot path.
     tl = -b_max * wheel_speed_left
     if tl - tl != 0.0:
@@ -304,7 +308,7 @@ def rocb_factor(l: float, theta_tilde: float, T_d: float) -> float:
         ValueError: if T_d is not finite and > 0.
     """
     if not 0.0 < T_d < math.inf:
-        raise ValueError(f"T_d must be finite and > 0, got {T_d!r}")
+        raise InvalidParameter(f"T_d must be finite and > 0, got {T_d!r}")
     v = 0.5 * (l * l + theta_tilde * theta_tilde)
     if v < T_d:
         return v / T_d
@@ -341,7 +345,9 @@ def brake_coefficients(
     """
     _check_b_max(b_max)
     if not 0.0 <= speed_resolution < math.inf:
-        raise ValueError(f"speed_resolution must be finite and >= 0, got {speed_resolution!r}")
+        raise InvalidParameter(
+            f"speed_resolution must be finite and >= 0, got {speed_resolution!r}"
+        )
     return (
         _coefficient(tau_left, wheel_speed_left, b_max, speed_resolution),
         _coefficient(tau_right, wheel_speed_right, b_max, speed_resolution),
@@ -410,11 +416,11 @@ def solve_ocb_capacity(
         ValueError: if a capacity is not finite and >= 0, or gamma is outside [0, 1].
     """
     if not 0.0 <= capacity_left < math.inf:
-        raise ValueError(f"capacity_left must be finite and >= 0, got {capacity_left!r}")
+        raise InvalidParameter(f"capacity_left must be finite and >= 0, got {capacity_left!r}")
     if not 0.0 <= capacity_right < math.inf:
-        raise ValueError(f"capacity_right must be finite and >= 0, got {capacity_right!r}")
+        raise InvalidParameter(f"capacity_right must be finite and >= 0, got {capacity_right!r}")
     if not 0.0 <= gamma <= 1.0:
-        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        raise InvalidParameter(f"gamma must be in [0, 1], got {gamma!r}")
     # "w - w == 0" is False for NaN and +-inf: no trustworthy sign, release that brake.
     if wheel_speed_left > 0.0 and wheel_speed_left - wheel_speed_left == 0.0:
         l_lo, l_hi = -capacity_left, 0.0
@@ -476,7 +482,9 @@ def solve_ocb_brake(
         ValueError: if speed_resolution is not finite and >= 0, or gamma is outside [0, 1].
     """
     if not 0.0 <= speed_resolution < math.inf:
-        raise ValueError(f"speed_resolution must be finite and >= 0, got {speed_resolution!r}")
+        raise InvalidParameter(
+            f"speed_resolution must be finite and >= 0, got {speed_resolution!r}"
+        )
     w_l = _zero_below(wheel_speed_left, speed_resolution)
     w_r = _zero_below(wheel_speed_right, speed_resolution)
     return solve_ocb_capacity(
@@ -503,7 +511,7 @@ def holding_torque(push_torque: float, capacity: float) -> tuple[float, bool]:
         ValueError: if capacity is not finite and >= 0.
     """
     if not 0.0 <= capacity < math.inf:
-        raise ValueError(f"capacity must be finite and >= 0, got {capacity!r}")
+        raise InvalidParameter(f"capacity must be finite and >= 0, got {capacity!r}")
     if push_torque != push_torque:
         return 0.0, False
     if -capacity <= push_torque <= capacity:
@@ -537,7 +545,9 @@ def brake_levels(
         )
         return min(1.0, b_l / model.b_max), min(1.0, b_r / model.b_max)
     if not 0.0 <= speed_resolution < math.inf:
-        raise ValueError(f"speed_resolution must be finite and >= 0, got {speed_resolution!r}")
+        raise InvalidParameter(
+            f"speed_resolution must be finite and >= 0, got {speed_resolution!r}"
+        )
     return (
         _friction_level(tau_left, wheel_speed_left, model.torque_max, speed_resolution),
         _friction_level(tau_right, wheel_speed_right, model.torque_max, speed_resolution),

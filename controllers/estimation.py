@@ -76,6 +76,7 @@ import numpy as np
 import scipy.linalg
 
 from controllers.brakes import BrakeModel, brake_torque
+from controllers.errors import InvalidParameter
 from controllers.walker import WalkerParams
 
 ESTIMATOR_KINDS: tuple[str, ...] = ("paper", "coupled", "oracle")
@@ -157,9 +158,11 @@ class EstimatorParams:
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"EstimatorParams.{name} must be finite and > 0, got {value!r}")
+                raise InvalidParameter(
+                    f"EstimatorParams.{name} must be finite and > 0, got {value!r}"
+                )
         if not (math.isfinite(self.encoder_noise) and self.encoder_noise >= 0.0):
-            raise ValueError(
+            raise InvalidParameter(
                 f"EstimatorParams.encoder_noise must be finite and >= 0, got {self.encoder_noise!r}"
             )
 
@@ -190,14 +193,14 @@ class Estimator(Protocol):
 
 def _check_input(inp: EstimatorInput) -> None:
     if not (0.0 <= inp.level_left <= 1.0 and 0.0 <= inp.level_right <= 1.0):
-        raise ValueError(
+        raise InvalidParameter(
             f"brake levels must lie in [0, 1], got {inp.level_left!r}, {inp.level_right!r}"
         )
 
 
 def _check_dt(dt: float) -> None:
     if not (math.isfinite(dt) and dt > 0.0):
-        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        raise InvalidParameter(f"dt must be finite and > 0, got {dt!r}")
 
 
 def steady_state_gain(
@@ -508,7 +511,7 @@ class OracleEstimator:
     def step(self, inp: EstimatorInput) -> Estimate:
         t = inp.truth
         if t is None:
-            raise ValueError("the oracle estimator needs EstimatorInput.truth")
+            raise InvalidParameter("the oracle estimator needs EstimatorInput.truth")
         return Estimate(
             float(t.wheel_speed_left),
             float(t.wheel_speed_right),
@@ -544,7 +547,9 @@ def make_estimator(
     for the commanded level enters the models as a known input.
     """
     if kind not in _KINDS:
-        raise ValueError(f"unknown estimator {kind!r}; choose one of {', '.join(ESTIMATOR_KINDS)}")
+        raise InvalidParameter(
+            f"unknown estimator {kind!r}; choose one of {', '.join(ESTIMATOR_KINDS)}"
+        )
     params = EstimatorParams(
         encoder_resolution=encoder_resolution,
         encoder_noise=encoder_noise,

@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from controllers.errors import InvalidParameter
 from controllers.path import Path
 from controllers.walker import WalkerParams
 
@@ -61,13 +62,13 @@ class FollowingGains:
         for name in ("k1", "k2", "k3", "k4", "k5", "k6", "k7", "k8"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"gain {name} must be finite and > 0, got {value!r}")
+                raise InvalidParameter(f"gain {name} must be finite and > 0, got {value!r}")
         if not (3 * math.pi / 8 - 1e-12 <= self.k_delta <= math.pi + 1e-12):
-            raise ValueError(
+            raise InvalidParameter(
                 f"k_delta must lie in [3 pi/8, pi] = [1.178, 3.142], got {self.k_delta!r}"
             )
         if not math.isfinite(self.v_d):
-            raise ValueError(f"v_d must be finite, got {self.v_d!r}")
+            raise InvalidParameter(f"v_d must be finite, got {self.v_d!r}")
 
 
 class FollowingInputs(NamedTuple):

@@ -37,6 +37,7 @@ from controllers.brakes import (
     solve_ocb,
     solve_ocb_brake,
 )
+from controllers.errors import InvalidParameter
 from controllers.following import FollowingGains, FollowingInputs, FollowingOutput, follow
 from controllers.path import Path
 from controllers.walker import WalkerParams, body_velocity
@@ -76,15 +77,15 @@ class GuidanceParams:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.T_d) and self.T_d > 0.0):
-            raise ValueError(f"T_d must be finite and > 0, got {self.T_d!r}")
+            raise InvalidParameter(f"T_d must be finite and > 0, got {self.T_d!r}")
         if not (0.0 <= self.gamma <= 1.0):
-            raise ValueError(f"gamma must lie in [0, 1], got {self.gamma!r}")
+            raise InvalidParameter(f"gamma must lie in [0, 1], got {self.gamma!r}")
         if self.policy not in POLICIES:
-            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+            raise InvalidParameter(f"policy must be one of {POLICIES}, got {self.policy!r}")
         for name in ("hold_time", "release_time", "speed_resolution", "v_dot_time_constant"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+                raise InvalidParameter(f"{name} must be finite and >= 0, got {value!r}")
 
 
 class GuidanceState(NamedTuple):

@@ -36,6 +36,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from controllers.errors import InvalidParameter
 from controllers.walker import WalkerParams, body_velocity
 
 
@@ -81,9 +82,9 @@ class MonitorParams:
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"monitor.{name} must be finite and > 0, got {value!r}")
+                raise InvalidParameter(f"monitor.{name} must be finite and > 0, got {value!r}")
         if self.consistency_ticks < 1:
-            raise ValueError(
+            raise InvalidParameter(
                 f"monitor.consistency_ticks must be >= 1, got {self.consistency_ticks!r}"
             )
 

@@ -37,6 +37,8 @@ from typing import NamedTuple, overload
 
 import numpy as np
 
+from controllers.errors import InvalidParameter
+
 Point = tuple[float, float]
 
 JOIN_POSITION_TOL = 1e-9
@@ -79,9 +81,9 @@ def _as_point(value: object, what: str) -> Point:
         x, y = value  # type: ignore[misc]
         point = (float(x), float(y))
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what} must be an (x, y) pair, got {value!r}") from exc
+        raise InvalidParameter(f"{what} must be an (x, y) pair, got {value!r}") from exc
     if not (math.isfinite(point[0]) and math.isfinite(point[1])):
-        raise ValueError(f"{what} must be finite, got {point!r}")
+        raise InvalidParameter(f"{what} must be finite, got {point!r}")
     return point
 
 
@@ -156,12 +158,12 @@ class Arc:
         for name in ("radius", "start_angle", "sweep"):
             value = float(getattr(self, name))
             if not math.isfinite(value):
-                raise ValueError(f"Arc.{name} must be finite, got {value!r}")
+                raise InvalidParameter(f"Arc.{name} must be finite, got {value!r}")
             object.__setattr__(self, name, value)
         if self.radius <= 0.0:
-            raise ValueError(f"Arc.radius must be > 0, got {self.radius!r}")
+            raise InvalidParameter(f"Arc.radius must be > 0, got {self.radius!r}")
         if abs(self.sweep) > _TAU:
-            raise ValueError(f"Arc.sweep must lie in [-2 pi, 2 pi], got {self.sweep!r}")
+            raise InvalidParameter(f"Arc.sweep must lie in [-2 pi, 2 pi], got {self.sweep!r}")
 
     @property
     def length(self) -> float:
@@ -225,28 +227,28 @@ class Path:
     def __init__(self, pieces: Sequence[Piece]) -> None:
         pieces = tuple(pieces)
         if not pieces:
-            raise ValueError("a Path needs at least one piece")
+            raise InvalidParameter("a Path needs at least one piece")
         for i, piece in enumerate(pieces):
             if not isinstance(piece, (Segment, Arc)):
                 raise TypeError(
                     f"piece {i} must be a Segment or an Arc, got {type(piece).__name__}"
                 )
             if not piece.length > 0.0:
-                raise ValueError(f"piece {i} ({type(piece).__name__}) has zero length")
+                raise InvalidParameter(f"piece {i} ({type(piece).__name__}) has zero length")
         for i in range(1, len(pieces)):
             prev, nxt = pieces[i - 1], pieces[i]
             px, py = prev.point(prev.length)
             nx, ny = nxt.point(0.0)
             gap = math.hypot(nx - px, ny - py)
             if not gap <= JOIN_POSITION_TOL:
-                raise ValueError(
+                raise InvalidParameter(
                     f"piece {i} ({type(nxt).__name__}) starts at ({nx:.12g}, {ny:.12g}), "
                     f"{gap:.3g} m from the end of piece {i - 1} at ({px:.12g}, {py:.12g}) "
                     f"(tolerance {JOIN_POSITION_TOL:g} m)"
                 )
             jump = wrap_angle(nxt.heading(0.0) - prev.heading(prev.length))
             if not abs(jump) <= JOIN_HEADING_TOL:
-                raise ValueError(
+                raise InvalidParameter(
                     f"piece {i} ({type(nxt).__name__}) starts with a heading {jump:.3g} rad off "
                     f"the end heading of piece {i - 1} (tolerance {JOIN_HEADING_TOL:g} rad)"
                 )
@@ -304,16 +306,16 @@ class Path:
         """
         pts = list(points)
         if len(pts) < 2:
-            raise ValueError(f"a path needs at least two waypoints, got {len(pts)}")
+            raise InvalidParameter(f"a path needs at least two waypoints, got {len(pts)}")
         wps: list[Point] = []
         for i, p in enumerate(pts):
             try:
                 x, y = p
                 wp = (float(x), float(y))
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"waypoint {i} is not an (x, y) pair: {p!r}") from exc
+                raise InvalidParameter(f"waypoint {i} is not an (x, y) pair: {p!r}") from exc
             if not (math.isfinite(wp[0]) and math.isfinite(wp[1])):
-                raise ValueError(f"waypoint {i} has non-finite coordinates {wp!r}")
+                raise InvalidParameter(f"waypoint {i} has non-finite coordinates {wp!r}")
             wps.append(wp)
         n = len(wps)
         scale = max(1.0, max(max(abs(x), abs(y)) for x, y in wps))
@@ -323,7 +325,7 @@ class Path:
             dx, dy = wps[k + 1][0] - wps[k][0], wps[k + 1][1] - wps[k][1]
             length = math.hypot(dx, dy)
             if length <= 1e-12 * scale:
-                raise ValueError(
+                raise InvalidParameter(
                     f"waypoint {k + 1} coincides with waypoint {k} at {wps[k]!r} "
                     "(repeated consecutive waypoints)"
                 )
@@ -335,7 +337,7 @@ class Path:
             bx, by, _ = legs[i]
             phi = math.atan2(ax * by - ay * bx, ax * bx + ay * by)
             if math.pi - abs(phi) <= _REVERSAL_MARGIN:
-                raise ValueError(
+                raise InvalidParameter(
                     f"waypoint {i} reverses the direction of travel (180 degree turn): "
                     "no tangent arc can round it"
                 )
@@ -344,7 +346,7 @@ class Path:
         corners = [i for i in range(n) if turns[i] != 0.0]
         radius = float(corner_radius)
         if corners and not (math.isfinite(radius) and radius > 0.0):
-            raise ValueError(
+            raise InvalidParameter(
                 f"corner_radius must be finite and > 0 to round the corner at waypoint "
                 f"{corners[0]}, got {corner_radius!r}"
             )
@@ -357,7 +359,7 @@ class Path:
             if rest < -1e-9 * max(1.0, length):
                 parts = [f"corner at waypoint {j} needs {tangents[j]:.6g} m" for j in (k, k + 1)]
                 parts = [part for j, part in zip((k, k + 1), parts, strict=True) if tangents[j]]
-                raise ValueError(
+                raise InvalidParameter(
                     f"corner_radius {radius:g} does not fit on the {length:.6g} m leg from "
                     f"waypoint {k} to waypoint {k + 1}: " + " and ".join(parts)
                 )
@@ -391,7 +393,7 @@ class Path:
                 # Centre-and-angle form loses about radius * 1e-16 m: only matters for radii
                 # of the order of 1e6 m and more.
                 if math.hypot(ax - x, ay - y) > 0.5 * JOIN_POSITION_TOL:
-                    raise ValueError(
+                    raise InvalidParameter(
                         f"corner_radius {radius:g} is too large to round the corner at waypoint "
                         f"{j} to {JOIN_POSITION_TOL:g} m in floating point"
                     )
@@ -528,7 +530,7 @@ class Path:
             lo_s, hi_s = 0.0, self._length
         else:
             if not (math.isfinite(s_hint) and window >= 0.0):
-                raise ValueError(
+                raise InvalidParameter(
                     f"need a finite s_hint and window >= 0, got {s_hint!r}, {window!r}"
                 )
             centre = min(self._length, max(0.0, s_hint))

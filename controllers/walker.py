@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.errors import InvalidParameter
+
 
 @dataclass(frozen=True)
 class WalkerParams:
@@ -44,14 +46,16 @@ class WalkerParams:
         for name in ("r", "d", "b_max", "m_body", "J_body"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"WalkerParams.{name} must be finite and > 0, got {value!r}")
+                raise InvalidParameter(f"WalkerParams.{name} must be finite and > 0, got {value!r}")
         for name in ("b_w", "J_w"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"WalkerParams.{name} must be finite and >= 0, got {value!r}")
+                raise InvalidParameter(
+                    f"WalkerParams.{name} must be finite and >= 0, got {value!r}"
+                )
         for name in ("a", "handle_x", "handle_y"):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"WalkerParams.{name} must be finite")
+                raise InvalidParameter(f"WalkerParams.{name} must be finite")
 
     @property
     def m(self) -> float:
@@ -135,7 +139,7 @@ def wheel_torques_to_handle_forces(
     a, b = r / 2 + h * r / d, r / 2 - h * r / d
     det = a * a - b * b
     if abs(det) < 1e-12:
-        raise ValueError("handle_y = 0: forward handle forces cannot steer the walker")
+        raise InvalidParameter("handle_y = 0: forward handle forces cannot steer the walker")
     f_l = (a * tau_left - b * tau_right) / det
     f_r = (a * tau_right - b * tau_left) / det
     return (f_l, 0.0), (f_r, 0.0)

@@ -21,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 
+from controllers.errors import InvalidParameter
 from friwalk_mj.plant import BrakeCommand, HandleForces
 from friwalk_mj.sensors import Measurement
 
@@ -29,9 +30,9 @@ Side = Literal["left", "right"]
 
 def _check_window(group: str, start: float, duration: float) -> None:
     if not (math.isfinite(start) and start >= 0.0):
-        raise ValueError(f"faults.{group}.start must be finite and >= 0, got {start!r}")
+        raise InvalidParameter(f"faults.{group}.start must be finite and >= 0, got {start!r}")
     if not (math.isfinite(duration) and duration > 0.0):
-        raise ValueError(f"faults.{group}.duration must be finite and > 0, got {duration!r}")
+        raise InvalidParameter(f"faults.{group}.duration must be finite and > 0, got {duration!r}")
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ class EncoderFault:
     def __post_init__(self) -> None:
         _check_window("encoder", self.start, self.duration)
         if not (math.isfinite(self.burst_noise_deg) and self.burst_noise_deg >= 0.0):
-            raise ValueError(
+            raise InvalidParameter(
                 f"faults.encoder.burst_noise_deg must be >= 0, got {self.burst_noise_deg!r}"
             )
 
@@ -67,7 +68,7 @@ class LocalisationFault:
         _check_window("localisation", self.start, self.duration)
         for name in ("jump_x", "jump_y", "jump_theta"):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"faults.localisation.{name} must be finite")
+                raise InvalidParameter(f"faults.localisation.{name} must be finite")
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,7 @@ class BrakeFault:
     def __post_init__(self) -> None:
         _check_window("brake", self.start, self.duration)
         if not (0.0 <= self.level <= 1.0):
-            raise ValueError(f"faults.brake.level must lie in [0, 1], got {self.level!r}")
+            raise InvalidParameter(f"faults.brake.level must lie in [0, 1], got {self.level!r}")
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ class PushFault:
     def __post_init__(self) -> None:
         _check_window("push", self.start, self.duration)
         if not math.isfinite(self.force):
-            raise ValueError(f"faults.push.force must be finite, got {self.force!r}")
+            raise InvalidParameter(f"faults.push.force must be finite, got {self.force!r}")
 
 
 @dataclass(frozen=True)

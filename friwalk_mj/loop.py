@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from controllers.errors import InvalidParameter
 from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
 from friwalk_mj.metrics import compute_metrics, fault_report
 from friwalk_mj.onboard import Onboard
@@ -82,7 +83,7 @@ def substeps(control_period: float, physics_step: float) -> int:
     ratio = control_period / physics_step
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
-        raise ValueError(
+        raise InvalidParameter(
             f"control period {control_period} s is not a whole multiple of the physics step "
             f"{physics_step} s (ratio {ratio:.6g})"
         )

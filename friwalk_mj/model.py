@@ -17,6 +17,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from controllers.errors import InvalidParameter
 from controllers.walker import WalkerParams
 from models import SCENE_XML
 
@@ -123,14 +124,18 @@ class WalkerVariation:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.payload_mass) and self.payload_mass >= 0.0):
-            raise ValueError(f"payload_mass must be finite and >= 0, got {self.payload_mass!r}")
+            raise InvalidParameter(
+                f"payload_mass must be finite and >= 0, got {self.payload_mass!r}"
+            )
         for name in ("payload_x", "payload_z"):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+                raise InvalidParameter(f"{name} must be finite, got {getattr(self, name)!r}")
         if not (math.isfinite(self.floor_friction) and self.floor_friction > 0.0):
-            raise ValueError(f"floor_friction must be finite and > 0, got {self.floor_friction!r}")
+            raise InvalidParameter(
+                f"floor_friction must be finite and > 0, got {self.floor_friction!r}"
+            )
         if not (math.isfinite(self.slope) and abs(self.slope) < math.pi / 2.0):
-            raise ValueError(f"slope must be finite with |slope| < pi/2, got {self.slope!r}")
+            raise InvalidParameter(f"slope must be finite with |slope| < pi/2, got {self.slope!r}")
 
     @property
     def gravity(self) -> tuple[float, float, float]:

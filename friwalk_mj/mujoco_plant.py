@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 
 from controllers.brakes import BrakeModel
+from controllers.errors import InvalidParameter
 from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
 from friwalk_mj import model as names
 from friwalk_mj.model import WalkerVariation, load_model, tip_over_angle, walker_params_from_model
@@ -81,7 +82,7 @@ class MujocoPlant:
         def ident(kind: mujoco.mjtObj, name: str) -> int:
             index = mujoco.mj_name2id(self._model, kind, name)
             if index < 0:
-                raise ValueError(f"model has no {kind.name} named {name!r}")
+                raise InvalidParameter(f"model has no {kind.name} named {name!r}")
             return index
 
         m = self._model
@@ -107,7 +108,9 @@ class MujocoPlant:
         self._home = ident(obj.mjOBJ_KEY, names.HOME_KEYFRAME)
         self._axle_site = ident(obj.mjOBJ_SITE, names.AXLE_MID_SITE)
         if m.site_bodyid[self._axle_site] != self._chassis or np.any(m.site_pos[self._axle_site]):
-            raise ValueError(f"site {names.AXLE_MID_SITE!r} must be at the chassis body origin")
+            raise InvalidParameter(
+                f"site {names.AXLE_MID_SITE!r} must be at the chassis body origin"
+            )
         self._handle_sites = (
             ident(obj.mjOBJ_SITE, names.HANDLE_SITE_LEFT),
             ident(obj.mjOBJ_SITE, names.HANDLE_SITE_RIGHT),
@@ -125,11 +128,13 @@ class MujocoPlant:
                 int(m.eq_type[hold]) != int(mujoco.mjtEq.mjEQ_JOINT)
                 or int(m.eq_obj1id[hold]) != joint
             ):
-                raise ValueError(f"equality {m.equality(hold).name!r} must lock its rear wheel")
+                raise InvalidParameter(
+                    f"equality {m.equality(hold).name!r} must lock its rear wheel"
+                )
         self._wheel_qpos0 = tuple(float(m.qpos0[m.jnt_qposadr[j]]) for j in wheel_joints)
         self._wheel_dofs = tuple(int(m.jnt_dofadr[j]) for j in wheel_joints)
         if self._friction and np.any(m.dof_frictionloss[list(self._wheel_dofs)]):
-            raise ValueError("the rear wheel joints must have no frictionloss of their own")
+            raise InvalidParameter("the rear wheel joints must have no frictionloss of their own")
 
         # Views into data (stable for the life of data), read with float(view[0]).
         root = d.joint(names.ROOT_JOINT)
@@ -263,7 +268,7 @@ class MujocoPlant:
                 (``tip_over_angle``; the walker has fallen), naming the simulated time and what.
         """
         if n_steps < 1:
-            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+            raise InvalidParameter(f"n_steps must be >= 1, got {n_steps!r}")
         m, d = self._model, self._data
         t_start = d.time
         # Kinematics of the current state (after mj_step, xpos/xmat lag by one step); this

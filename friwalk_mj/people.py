@@ -27,6 +27,7 @@ from typing import Literal
 
 import numpy as np
 
+from controllers.errors import InvalidParameter
 from controllers.following import FollowingGains, FollowingInputs, follow
 from controllers.path import Path, wrap_angle
 from controllers.walker import WalkerParams, wheel_torques_to_handle_forces
@@ -75,7 +76,7 @@ class PersonParams:
 
     def __post_init__(self) -> None:
         if self.kind not in PERSON_KINDS:
-            raise ValueError(f"person.kind must be one of {PERSON_KINDS}, got {self.kind!r}")
+            raise InvalidParameter(f"person.kind must be one of {PERSON_KINDS}, got {self.kind!r}")
         for name in (
             "disturbance_amplitude",
             "disturbance_frequency",
@@ -88,9 +89,9 @@ class PersonParams:
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"person.{name} must be finite and >= 0, got {value!r}")
+                raise InvalidParameter(f"person.{name} must be finite and >= 0, got {value!r}")
         if not math.isfinite(self.steady_force):
-            raise ValueError(f"person.steady_force must be finite, got {self.steady_force!r}")
+            raise InvalidParameter(f"person.steady_force must be finite, got {self.steady_force!r}")
 
 
 class Person:

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+from controllers.errors import InvalidParameter
 from controllers.walker import WalkerParams
 
 
@@ -40,7 +41,7 @@ class BrakeCommand:
         for name in ("level_left", "level_right"):
             value = getattr(self, name)
             if not (0.0 <= value <= 1.0):  # also rejects NaN
-                raise ValueError(f"BrakeCommand.{name} must lie in [0, 1], got {value!r}")
+                raise InvalidParameter(f"BrakeCommand.{name} must lie in [0, 1], got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from controllers.errors import InvalidParameter
 from controllers.estimation import EstimatorInput
 from friwalk_mj.plant import BrakeCommand, GroundTruth
 
@@ -77,9 +78,11 @@ class SensorParams:
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"SensorParams.{name} must be finite and >= 0, got {value!r}")
+                raise InvalidParameter(
+                    f"SensorParams.{name} must be finite and >= 0, got {value!r}"
+                )
         if self.encoder_resolution_deg <= 0.0:
-            raise ValueError(
+            raise InvalidParameter(
                 f"SensorParams.encoder_resolution_deg must be > 0, got {self.encoder_resolution_deg!r}"
             )
 
@@ -126,7 +129,7 @@ class Sensors:
 
     def __init__(self, params: SensorParams, rng: np.random.Generator, dt: float) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+            raise InvalidParameter(f"dt must be finite and > 0, got {dt!r}")
         self.params = params
         self.dt = dt
         self._rng = rng

@@ -53,6 +53,7 @@ import dataclasses
 import math
 
 from controllers.brakes import BrakeModel
+from controllers.errors import InvalidParameter
 from controllers.walker import WalkerParams, handle_forces_to_wheel_torques
 from friwalk_mj.model import GRAVITY, WalkerVariation, with_payload
 from friwalk_mj.plant import BrakeCommand, GroundTruth, HandleForces, Pose
@@ -87,7 +88,7 @@ class UnicyclePlant:
             variation: payload and slope (floor friction does not enter: no slip here).
         """
         if not (math.isfinite(physics_step) and physics_step > 0.0):
-            raise ValueError(f"physics_step must be finite and > 0, got {physics_step!r}")
+            raise InvalidParameter(f"physics_step must be finite and > 0, got {physics_step!r}")
         self._variation = variation if variation is not None else WalkerVariation()
         params = with_payload(params, self._variation)
         if brake is None:

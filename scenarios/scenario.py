@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from controllers.brakes import BrakeModel
+from controllers.errors import InvalidParameter
 from controllers.estimation import ESTIMATOR_KINDS
 from controllers.guidance import GuidanceParams
 from controllers.monitor import MonitorParams
@@ -32,7 +33,7 @@ PLANTS: tuple[str, ...] = ("unicycle", "mujoco")
 ESTIMATORS: tuple[str, ...] = ESTIMATOR_KINDS
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InvalidParameter):
     """A scenario name, key or value that does not exist or does not fit; says what is allowed."""
 
 
