@@ -25,7 +25,8 @@ Safe behaviour, for a person who leans on the walker:
   ``recovery_time`` after the fault clears (the estimator restarts and reconverges).
 - A brake fault: both brakes to the faulty brake's actual level, so the two sides are equal and the
   walker does not veer (a brake stuck at 0 means both released; stuck on means both at that
-  level). Never full braking, never an asymmetric surprise.
+  level). Never full braking, never an asymmetric surprise. The fault is latched for the rest of
+  the run: a brake that failed once is not trusted to steer again before it is serviced.
 - Non-finite inputs: the guidance's own outputs are then zero brake (see ``controllers.brakes``);
   ``safe_levels`` also maps any non-finite or out-of-range level to a value in [0, 1].
 """
@@ -118,6 +119,7 @@ class MonitorState(NamedTuple):
     brake_count: int = 0
     dead_reckoning_since: float | None = None
     sensor_fault_until: float = -math.inf
+    faulty_brake: int | None = None
 
 
 class Health(NamedTuple):
@@ -205,17 +207,23 @@ def monitor_step(
     bad_l = not abs(a_l - c_l) <= params.brake_mismatch
     bad_r = not abs(a_r - c_r) <= params.brake_mismatch
     brake_count = state.brake_count + 1 if (bad_l or bad_r) else 0
-    brake_fault = brake_count >= params.consistency_ticks
+    faulty_brake = state.faulty_brake
+    if faulty_brake is None and brake_count >= params.consistency_ticks:
+        faulty_brake = 0 if bad_l else 1
     faulty_level = None
-    if brake_fault:
-        level = a_l if bad_l else a_r
+    if faulty_brake is not None:
+        # Latched: once both sides follow the faulty one there is nothing left to compare, and a
+        # brake that failed once is not trusted again in this run (it needs a service).
+        level = (a_l, a_r)[faulty_brake]
         faulty_level = min(max(level, 0.0), 1.0) if math.isfinite(level) else 0.0
+    brake_fault = faulty_brake is not None
 
     sensor_fault = encoder_fault or localisation_fault
     fault_until = t + params.recovery_time if sensor_fault else state.sensor_fault_until
     degraded = sensor_fault or t < fault_until
-    # While encoders are faulty or the estimator reconverges, its torque is not a push.
-    spike = not (encoder_fault or degraded) and not (
+    # While encoders disagree with the gyro, are faulty, or the estimator reconverges, its
+    # torque is not a push.
+    spike = not (mismatch or degraded) and not (
         abs(inputs.tau_h_left) <= params.push_spike_torque
         and abs(inputs.tau_h_right) <= params.push_spike_torque
     )
@@ -236,6 +244,7 @@ def monitor_step(
         brake_count=brake_count,
         dead_reckoning_since=dead_since,
         sensor_fault_until=fault_until,
+        faulty_brake=faulty_brake,
     )
     return new_state, health
 

@@ -71,13 +71,12 @@ def _scenario_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _resolve(args: argparse.Namespace) -> scenarios.Scenario:
+    from friwalk_mj.loop import check_scenario
+
     scenario = scenarios.with_overrides(scenarios.get(args.name), args.overrides)
     if getattr(args, "plant", None):
         scenario = dataclasses.replace(scenario, plant=args.plant)
-    try:
-        scenario.path.build()
-    except ValueError as error:
-        raise ScenarioError(f"path: {error}") from None
+    check_scenario(scenario)
     return scenario
 
 

@@ -26,7 +26,7 @@ from friwalk_mj.metrics import compute_metrics, fault_report
 from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person
 from friwalk_mj.plant import BrakeCommand, Plant, Pose
-from scenarios.scenario import Scenario, brake_model
+from scenarios.scenario import Scenario, ScenarioError, brake_model
 
 SERIES_KEYS: tuple[str, ...] = (
     "t", "x", "y", "theta", "v", "omega",
@@ -106,6 +106,21 @@ def make_plant(scenario: Scenario) -> Plant:
     return UnicyclePlant(nominal, brake=brake, variation=scenario.walker)
 
 
+def check_scenario(scenario: Scenario) -> None:
+    """Everything about ``scenario`` that can be checked before a run: ScenarioError if not.
+
+    The path must build, and the control period must be a whole multiple of the plant's step.
+    """
+    try:
+        scenario.path.build()
+    except ValueError as error:
+        raise ScenarioError(f"path: {error}") from None
+    try:
+        substeps(scenario.control_period, make_plant(scenario).physics_step)
+    except ValueError as error:
+        raise ScenarioError(f"control_period: {error}") from None
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -172,8 +187,9 @@ def simulate(
             )  # fmt: skip
             made = k + 1
             if sink is not None and made - sent >= BLOCK_TICKS:
-                sink.log_block(_block(rows, sent, made))
-                sent = made
+                # Mark the block sent first: an interruption during the send must not resend it.
+                block, sent = _block(rows, sent, made), made
+                sink.log_block(block)
             p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, length)
             if p_end >= 0.0 and abs(l_end) <= scenario.goal_tolerance:
                 completion_time = truth.t
@@ -185,7 +201,11 @@ def simulate(
         aborted = ("failed", error)
     finally:
         if sink is not None and made > sent:
-            sink.log_block(_block(rows, sent, made))
+            try:
+                sink.log_block(_block(rows, sent, made))
+            except Exception:
+                if aborted is None:
+                    raise  # a recording error of its own; otherwise keep the run's first error
     wall_time = time.perf_counter() - wall_start
     series = _block(rows, 0, made)
     metrics = compute_metrics(series, dt, scenario.guidance.T_d, completion_time, wall_time)

@@ -90,3 +90,34 @@ def test_interrupted_run_says_so(tmp_path: Path, monkeypatch) -> None:
     assert metrics["status"] == "interrupted"
     assert metrics["sim_time_s"] == pytest.approx(1.0)
     assert _scalar_rows(tmp_path / "recording.rrd", "/brakes/left") == 100
+
+
+def test_sigterm_midway_leaves_readable_recording_and_partial_metrics(tmp_path: Path) -> None:
+    """Kill a real `friwalk run` process midway, as a cluster scheduler or a user would."""
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "friwalk_mj.cli", "run", "paper-uncooperative", "--set", "duration=600",
+         "--set", "person.push_amplitude=2", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    rrd = out / "recording.rrd"
+    while time.monotonic() < deadline and (not rrd.exists() or rrd.stat().st_size < 200_000):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "interrupted"
+    assert 0.0 < metrics["sim_time_s"] < 600.0
+    verify = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    assert _scalar_rows(rrd, "/brakes/left") == round(metrics["sim_time_s"] / 0.01)

@@ -85,15 +85,40 @@ def test_unknown_scenario_lists_names() -> None:
         ["run", "paper-cooperative", "--set", "guidance.T_x=1"],
         ["run", "paper-cooperative", "--set", "duration=abc"],
         ["run", "paper-cooperative", "--set", "path.waypoints=[[0,0],[0,0]]"],
+        ["run", "paper-cooperative", "--set", "guidance.T_d=-0.5"],
+        ["run", "paper-cooperative", "--set", "guidance.gains.k_delta=4"],
+        ["run", "paper-cooperative", "--set", "guidance.gains.k3=0"],
+        ["run", "paper-cooperative", "--set", "control_period=0.003"],
+        ["run", "paper-cooperative", "--set", "initial_pose=[1, NaN, 0]"],
+        ["run", "paper-cooperative", "--set", "duration=0"],
+        ["run", "paper-cooperative", "--set", "sensors.encoder_noise_deg=-1"],
+        ["run", "paper-cooperative", "--set", "brake=magnetic"],
+        ["run", "paper-cooperative", "--set", "estimator=kalman"],
+        ["run", "paper-cooperative", "--set", "faults.brake.level=2"],
+        ["run", "paper-cooperative", "--set", "walker.floor_friction=-1"],
+        ["run", "paper-cooperative", "--plant", "unicycle", "--set", "seed=x"],
+        ["compare", "nope"],
+        ["reproduce", "--quick", "--set", "guidance.gains.k1=-1"],
     ],
 )
 def test_cli_user_mistakes_exit_2_without_traceback(argv, capsys, tmp_path) -> None:
+    """Each class of bad input: one readable line, exit 2, nothing written."""
     assert main([*argv, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("friwalk: error: ")
     assert "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_python_api_raises_the_specific_type() -> None:
+    from controllers.errors import InvalidParameter
+    from controllers.guidance import GuidanceParams
+
+    with pytest.raises(InvalidParameter, match="T_d"):
+        GuidanceParams(T_d=0.0)
+    with pytest.raises(InvalidParameter, match="unknown scenario"):
+        scenarios.get("nope")
 
 
 def test_cli_list_prints_every_scenario(capsys) -> None:

@@ -1,0 +1,127 @@
+"""Every injected fault: detected, degraded to the documented safe behaviour, reported.
+
+Table-driven over ``docs/reliability.md``: each row there is one case here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import scenarios
+from friwalk_mj.loop import simulate
+
+START = 10.0
+BASE = ["duration=16", f"faults.encoder.start={START}", f"faults.localisation.start={START}"]
+BASE += [f"faults.brake.start={START}", f"faults.push.start={START}"]
+
+CASES = {
+    # name: (overrides, group, largest detection delay [s], safe behaviour)
+    "encoder dropout": (["faults.encoder.kind=dropout"], "encoder", 0.011, "release"),
+    "encoder stuck": (["faults.encoder.kind=stuck"], "encoder", 0.1, "release"),
+    "encoder noise burst": (["faults.encoder.kind=burst"], "encoder", 0.1, "release"),
+    "localisation jump": (
+        ["faults.localisation.kind=jump"],
+        "localisation",
+        0.011,
+        "dead reckoning",
+    ),
+    "localisation dropout": (
+        ["faults.localisation.kind=dropout", "faults.localisation.duration=5"],
+        "localisation",
+        0.011,
+        "dead reckoning, then release",
+    ),
+    "brake stuck on": (
+        ["faults.brake.kind=stuck", "faults.brake.level=0.8"],
+        "brake",
+        0.1,
+        "symmetric",
+    ),  # fmt: skip
+    # Unresponsive is only visible while the guidance asks for braking: in the first seconds.
+    "brake unresponsive": (
+        ["faults.brake.kind=unresponsive", "faults.brake.side=right", "faults.brake.start=1"],
+        "brake",
+        0.1,
+        "symmetric",
+    ),  # fmt: skip
+    "push spike": (["faults.push.kind=spike", "person.lean_force=40"], "push", 0.05, "none needed"),
+}
+
+
+@pytest.fixture(scope="module")
+def runs():
+    base = scenarios.get("paper-cooperative")
+    return {
+        name: simulate(scenarios.with_overrides(base, BASE + o)) for name, (o, *_) in CASES.items()
+    }
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_fault_is_detected_and_reported(runs, name: str) -> None:
+    _, group, delay, _ = CASES[name]
+    report = runs[name].metrics["faults"]
+    start = report[group]["injected_from_s"]
+    assert report[group]["injected"] != "none"
+    assert start == pytest.approx(1.0 if name == "brake unresponsive" else START, abs=0.011)
+    assert report[group]["detected_s"] is not None, f"{name} not detected"
+    assert report[group]["detected_s"] - start <= delay
+    for other, entry in report.items():
+        if other not in ("degraded_fraction", group):
+            # Wheel slip under a spike or bad counts could flag other groups; none do here.
+            assert entry["false_alarm_ticks"] == 0, (name, other)
+    assert report[group]["false_alarm_ticks"] == 0
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_commands_stay_finite_and_in_range(runs, name: str) -> None:
+    s = runs[name].series
+    for key in ("level_left", "level_right", "commanded_left", "commanded_right"):
+        assert np.all(np.isfinite(s[key])), key
+        assert np.all((s[key] >= 0.0) & (s[key] <= 1.0)), key
+
+
+def _window(series, t0: float, t1: float):
+    t = series["t"]
+    return (t >= t0) & (t < t1)
+
+
+@pytest.mark.parametrize("name", ["encoder dropout", "encoder stuck", "encoder noise burst"])
+def test_encoder_faults_release_the_brakes_smoothly(runs, name: str) -> None:
+    s = runs[name].series
+    degraded = _window(s, START + 0.6, START + 2.0)
+    assert np.all(s["degraded"][degraded] > 0.5)
+    # Released within 0.5 s (ramp 2/s from at most 1) and never stepped up while degraded.
+    assert np.all(s["commanded_left"][degraded] == 0.0) and np.all(
+        s["commanded_right"][degraded] == 0.0
+    )
+    ramp = _window(s, START + 0.1, START + 0.6)
+    assert np.all(np.diff(s["commanded_left"][ramp]) <= 1e-12)
+    # Guidance resumes after the recovery time.
+    assert not np.any(s["degraded"][_window(s, START + 3.2, START + 6.0)] > 0.5)
+
+
+def test_localisation_jump_is_ridden_out_on_odometry(runs) -> None:
+    s = runs["localisation jump"].series
+    jump = _window(s, START, START + 2.0)
+    assert np.all(s["pose_rejected"][jump] > 0.5)
+    assert not np.any(s["degraded"][jump] > 0.5)
+    # The guidance's lateral error does not jump with the 0.7 m localisation jump.
+    assert np.max(np.abs(np.diff(s["target_l"][_window(s, START - 0.5, START + 2.5)]))) < 0.05
+
+
+def test_long_localisation_dropout_releases_after_dead_reckoning_limit(runs) -> None:
+    s = runs["localisation dropout"].series
+    assert not np.any(s["degraded"][_window(s, START, START + 2.9)] > 0.5)
+    assert np.all(s["degraded"][_window(s, START + 3.1, START + 5.0)] > 0.5)
+
+
+@pytest.mark.parametrize(
+    ("name", "level", "start"), [("brake stuck on", 0.8, START), ("brake unresponsive", 0.0, 1.0)]
+)
+def test_brake_fault_makes_both_sides_equal(runs, name: str, level: float, start: float) -> None:
+    s = runs[name].series
+    detected = runs[name].metrics["faults"]["brake"]["detected_s"]
+    w = _window(s, detected + 0.02, start + 2.0)
+    np.testing.assert_allclose(s["level_left"][w], level)
+    np.testing.assert_allclose(s["level_right"][w], level)
