@@ -55,6 +55,9 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a field of every scenario (e.g. --set estimator=oracle)",
     )
+    from benchmarks.run_all import add_bench_parser
+
+    add_bench_parser(commands)
     return parser
 
 
@@ -150,6 +153,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_compare(args)
         if args.command == "reproduce":
             return _cmd_reproduce(args)
+        if args.command == "bench":
+            from benchmarks.run_all import cmd_bench
+
+            return cmd_bench(args)
         return _cmd_run(args)
     except ScenarioError as error:
         print(f"friwalk: error: {error}", file=sys.stderr)

@@ -63,9 +63,9 @@ class BlockSink(Protocol):
     def log_block(self, block: dict[str, np.ndarray]) -> None: ...
 
 
-# Ticks per block sent to a sink: ~2.5 s of simulated time, cheap to send (columns) and small
+# Ticks per block sent to a sink: 5 s of simulated time, cheap to send (columns) and small
 # enough that a run that dies leaves nearly all of its recording behind.
-BLOCK_TICKS = 250
+BLOCK_TICKS = 500
 
 
 @dataclass(frozen=True)
@@ -207,7 +207,8 @@ def simulate(
                 if aborted is None:
                     raise  # a recording error of its own; otherwise keep the run's first error
     wall_time = time.perf_counter() - wall_start
-    series = _block(rows, 0, made)
+    # Views, not copies: a long run's series is never held twice.
+    series = {key: rows[:made, i] for i, key in enumerate(SERIES_KEYS)}
     metrics = compute_metrics(series, dt, scenario.guidance.T_d, completion_time, wall_time)
     metrics["faults"] = fault_report(series, scenario.faults.kinds())
     result = RunResult(scenario=scenario, guidance=guidance, metrics=metrics, series=series)

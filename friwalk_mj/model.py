@@ -9,6 +9,7 @@ Conventions (spec section 1): the walker's reference point is the rear-axle mid-
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -165,6 +166,12 @@ def _apply_variation(spec: mujoco.MjSpec, variation: WalkerVariation) -> None:
         # Contact friction is the max over the two geoms: set both sides.
         geom.friction = [variation.floor_friction, geom.friction[1], geom.friction[2]]
     spec.option.gravity = list(variation.gravity)
+
+
+@functools.lru_cache(maxsize=8)
+def reference_model(path: Path | str = SCENE_XML) -> mujoco.MjModel:
+    """A compiled model shared for reading only (geometry for recordings); never step or edit it."""
+    return load_model(path)
 
 
 def load_model(
@@ -387,12 +394,14 @@ def with_payload(params: WalkerParams, variation: WalkerVariation | None) -> Wal
     )
 
 
+@functools.lru_cache(maxsize=32)
 def walker_params(
     variation: WalkerVariation | None = None, path: Path | str = SCENE_XML
 ) -> WalkerParams:
     """:func:`walker_params_from_model` of the MJCF compiled with ``variation`` (payload included).
 
     This is what ``MujocoPlant(variation=...)`` reports as ``params``, and what the guidance should
-    use for a walker carrying that payload.
+    use for a walker carrying that payload. Cached (the result is frozen): a sweep of thousands
+    of runs compiles each walker once.
     """
     return walker_params_from_model(load_model(path, variation))

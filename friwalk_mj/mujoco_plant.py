@@ -143,18 +143,23 @@ class MujocoPlant:
         self._wheel_qpos = (left.qpos, right.qpos)
         self._wheel_qvel = (left.qvel, right.qvel)
         self._chassis_xmat = d.xmat[self._chassis]
-        self._handle_xpos = tuple(d.site_xpos[s] for s in self._handle_sites)
+        self._root_qvel = root.qvel  # world linear velocity, then body-frame angular velocity
+        self._wrench = d.xfrc_applied[self._chassis]
+        for site in self._handle_sites:
+            if m.site_bodyid[site] != self._chassis:
+                raise InvalidParameter("the handle sites must be on the chassis body")
+        # Handle points relative to the chassis centre of mass, in the chassis frame [m].
+        com = m.body_ipos[self._chassis]
+        self._handle_arms = tuple(
+            tuple(float(v) for v in m.site_pos[s] - com) for s in self._handle_sites
+        )
         self._warnings = d.warning.number
 
-        self._force = np.zeros(3)
-        self._zero3 = np.zeros(3)
-        self._vel6 = np.zeros(6)
         self._home_quat = np.zeros(4)
         self._quat = np.zeros(4)
         self._forces = HandleForces()
         self._tau_h = (0.0, 0.0)
         self._hold = False
-        self._fresh = False
         self.reset(Pose(0.0, 0.0, 0.0))
 
     @property
@@ -186,8 +191,9 @@ class MujocoPlant:
     def data(self) -> mujoco.MjData:
         """The simulation state (this plant's own).
 
-        After ``advance`` its derived fields (xpos, sensordata, actuator_force) describe the state
-        one physics step earlier, as ``mj_step`` leaves them; after ``truth`` the current one.
+        After ``advance`` its derived fields (xpos, sensordata, actuator_force, efc_force)
+        describe the start of the last physics step, as ``mj_step`` leaves them; qpos and qvel
+        are current. Call ``mujoco.mj_forward`` on it to bring the derived fields up to date.
         """
         return self._data
 
@@ -215,7 +221,6 @@ class MujocoPlant:
         self._forces = HandleForces()
         self._tau_h = (0.0, 0.0)
         mujoco.mj_forward(m, d)
-        self._fresh = True
 
     def set_brakes(self, command: BrakeCommand) -> None:
         """Apply a brake command until the next call.
@@ -235,7 +240,6 @@ class MujocoPlant:
             d.ctrl[self._brakes[0]] = 0.0
             d.ctrl[self._brakes[1]] = 0.0
             self._hold = command.hold
-            self._fresh = False
             return
         d.ctrl[self._brakes[0]] = command.level_left
         d.ctrl[self._brakes[1]] = command.level_right
@@ -258,9 +262,11 @@ class MujocoPlant:
     def advance(self, n_steps: int) -> None:
         """Step ``n_steps`` physics steps in MuJoCo's C loop with the held inputs.
 
-        The body-frame handle forces F_b become world forces F_w = R F_b at the handle sites,
-        from the kinematics of the current state, and enter as the generalised force
-        qfrc_applied = J_p^T F_w (``mj_applyFT``), constant over the call.
+        The body-frame handle forces F_b become world forces F_w = R F_b at the handle sites (R
+        from the current quaternion) and enter as one wrench on the chassis about its centre of
+        mass, ``xfrc_applied`` = (sum F_w, sum (R a) x F_w) with a the handle's arm from the
+        centre of mass: the same generalised force as J_p^T F_w at each handle, constant over
+        the call.
 
         Raises:
             PhysicsError: on any MuJoCo warning (e.g. NaN or huge qpos/qvel/qacc), a
@@ -271,26 +277,42 @@ class MujocoPlant:
             raise InvalidParameter(f"n_steps must be >= 1, got {n_steps!r}")
         m, d = self._model, self._data
         t_start = d.time
-        # Kinematics of the current state (after mj_step, xpos/xmat lag by one step); this
-        # makes the applied force independent of whether truth() was called in between.
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        d.qfrc_applied.fill(0.0)
-        rot = self._chassis_xmat
-        r00, r01, r10, r11, r20, r21 = rot[0], rot[1], rot[3], rot[4], rot[6], rot[7]
-        force = self._force
+        # The chassis rotation R from its quaternion (qpos is current; xmat lags a step).
+        _, _, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
+        r00, r01, r02 = (
+            1 - 2 * (qy * qy + qz * qz),
+            2 * (qx * qy - qw * qz),
+            2 * (qx * qz + qw * qy),
+        )
+        r10, r11, r12 = (
+            2 * (qx * qy + qw * qz),
+            1 - 2 * (qx * qx + qz * qz),
+            2 * (qy * qz - qw * qx),
+        )
+        r20, r21, r22 = (
+            2 * (qx * qz - qw * qy),
+            2 * (qy * qz + qw * qx),
+            1 - 2 * (qx * qx + qy * qy),
+        )
+        # The wrench about the chassis centre of mass: sum of F_w and (R arm) x F_w, F_w = R F_b.
         down = self._forces.down
-        for (f_x, f_y), point in zip(
-            (self._forces.left, self._forces.right), self._handle_xpos, strict=True
+        fx = fy = fz = tx = ty = tz = 0.0
+        for (f_x, f_y), (ax, ay, az) in zip(
+            (self._forces.left, self._forces.right), self._handle_arms, strict=True
         ):
-            if f_x == 0.0 and f_y == 0.0 and down == 0.0:
-                continue
-            force[0] = r00 * f_x + r01 * f_y
-            force[1] = r10 * f_x + r11 * f_y
-            force[2] = r20 * f_x + r21 * f_y - down
-            mujoco.mj_applyFT(m, d, force, self._zero3, point, self._chassis, d.qfrc_applied)
+            wx = r00 * f_x + r01 * f_y
+            wy = r10 * f_x + r11 * f_y
+            wz = r20 * f_x + r21 * f_y - down
+            px = r00 * ax + r01 * ay + r02 * az
+            py = r10 * ax + r11 * ay + r12 * az
+            pz = r20 * ax + r21 * ay + r22 * az
+            fx, fy, fz = fx + wx, fy + wy, fz + wz
+            tx += py * wz - pz * wy
+            ty += pz * wx - px * wz
+            tz += px * wy - py * wx
+        wrench = self._wrench
+        wrench[0], wrench[1], wrench[2], wrench[3], wrench[4], wrench[5] = fx, fy, fz, tx, ty, tz
         mujoco.mj_step(m, d, nstep=n_steps)
-        self._fresh = False
         self._check(t_start)
 
     def _check(self, t_start: float) -> None:
@@ -326,29 +348,39 @@ class MujocoPlant:
         """The state at ``data.time``, copied.
 
         Pose of the ``axle_mid`` site: x, y [m] and theta = atan2(R_10, R_00), the heading of the
-        body x axis, wrapped to (-pi, pi] [rad]. v, lateral_slip: world velocity of the site
-        (``mj_objectVelocity``, world orientation) projected on the heading (cos theta, sin theta)
-        and on its left normal [m/s]; omega: world-z angular velocity [rad/s]. tau_h from the
-        held handle forces by the spec 2.3 map. tau_b: viscous, the damper ``actuator_force``
-        plus, while held, the lock's constraint force efc_force on the wheel dof (the joint
-        lock's Jacobian row is +1 on that dof, so the force is the torque) [N m]; friction, the
-        efc_force of the wheel dof's friction row (also Jacobian +1): -capacity sgn(alpha')
+        body x axis, wrapped to (-pi, pi] [rad], all from the free joint's qpos (current; the
+        derived xpos/xmat lag a step after ``mj_step``, and no ``mj_forward`` is spent here).
+        v, lateral_slip: the free joint's world linear velocity (of the chassis origin, the axle
+        mid-point) on the heading (cos theta, sin theta) and on its left normal [m/s]; omega:
+        the world-z component R w_body of its body-frame angular velocity [rad/s]. tau_h from the
+        held handle forces by the spec 2.3 map. tau_b: viscous, the damper law -ctrl b_max
+        alpha' at the current wheel speed plus, while held, the lock's constraint force on the
+        wheel dof (its Jacobian row is +1 on that dof, so the force is the torque) [N m];
+        friction, the efc_force of the wheel dof's friction row (also Jacobian +1): -capacity
+        sgn(alpha')
         while slipping, the holding torque at rest [N m].
         """
-        m, d = self._model, self._data
-        if not self._fresh:
-            # Derived fields of the current state (mj_step leaves them one step behind).
-            mujoco.mj_forward(m, d)
-            self._fresh = True
-            self._check(d.time)
-        vel = self._vel6
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self._axle_site, vel, 0)
-        xmat = d.site_xmat[self._axle_site]
-        theta = math.atan2(float(xmat[3]), float(xmat[0]))
+        d = self._data
+        x, y, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
+        r00, r10 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz)
+        r20, r21, r22 = (
+            2 * (qx * qz - qw * qy),
+            2 * (qy * qz + qw * qx),
+            1 - 2 * (qx * qx + qy * qy),
+        )
+        theta = math.atan2(r10, r00)
         c, s = math.cos(theta), math.sin(theta)
-        v_x, v_y = float(vel[3]), float(vel[4])
-        position = d.site_xpos[self._axle_site]
-        tau_b = [float(d.actuator_force[a]) for a in self._brakes]
+        v_x, v_y, _, w_x, w_y, w_z = (float(q) for q in self._root_qvel)
+        omega = r20 * w_x + r21 * w_y + r22 * w_z
+        w_l, w_r = float(self._wheel_qvel[0][0]), float(self._wheel_qvel[1][0])
+        if self._friction:
+            tau_b = [0.0, 0.0]
+        else:
+            b_max = self._brake.b_max
+            tau_b = [
+                -float(d.ctrl[self._brakes[0]]) * b_max * w_l,
+                -float(d.ctrl[self._brakes[1]]) * b_max * w_r,
+            ]
         if self._friction:
             friction_dof = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
             for row in range(d.ne, d.ne + d.nf):
@@ -364,13 +396,13 @@ class MujocoPlant:
                         tau_b[side] += float(d.efc_force[row])
         return GroundTruth(
             t=float(d.time),
-            pose=Pose(float(position[0]), float(position[1]), theta),
+            pose=Pose(x, y, theta),
             v=c * v_x + s * v_y,
-            omega=float(vel[2]),
+            omega=omega,
             wheel_angle_left=float(self._wheel_qpos[0][0]),
             wheel_angle_right=float(self._wheel_qpos[1][0]),
-            wheel_speed_left=float(self._wheel_qvel[0][0]),
-            wheel_speed_right=float(self._wheel_qvel[1][0]),
+            wheel_speed_left=w_l,
+            wheel_speed_right=w_r,
             tau_h_left=self._tau_h[0],
             tau_h_right=self._tau_h[1],
             tau_b_left=tau_b[0],

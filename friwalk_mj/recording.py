@@ -4,7 +4,8 @@ Entity tree (timeline ``sim_time``, a duration in seconds):
 
     world                      static: view coordinates (right-handed, z up)
     world/path                 static: the desired path, a line strip just above the floor
-    world/trajectory           the travelled path, a growing line strip at ``trail_rate``
+    world/trajectory/NNNNN     the travelled path at ``trail_rate``, one line strip per block (a
+                               strip growing within its block: cost and size linear in run time)
     world/target               the guidance's virtual target (arc length ``target_s`` on the path)
     world/walker               Transform3D of the walker body: (x, y, z0), yaw theta, at ``pose_rate``
     world/walker/geometry/...  static: the geoms of the walker body and its descendants, in its frame
@@ -309,7 +310,8 @@ class Recorder:
         self._last_t = -math.inf
         self._pose_bin = -(2**62)
         self._trail_bin = -(2**62)
-        self._trail = np.empty((0, 3))
+        self._trail_last: np.ndarray | None = None  # last trail point of the previous block
+        self._trail_blocks = 0
         self._estimates: dict[str, _Series] = {}
         seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
         self._path_xy = path_xy
@@ -352,11 +354,6 @@ class Recorder:
         log(
             "world/walker/handles",
             rr.Arrows3D.from_fields(origins=self._handles, colors=[LEFT, RIGHT], radii=[0.01]),
-            static=True,
-        )
-        log(
-            "world/trajectory",
-            rr.LineStrips3D.from_fields(colors=[ACCENT], radii=[0.008]),
             static=True,
         )
         log("world/target", rr.Points3D.from_fields(colors=[OTHER], radii=[0.03]), static=True)
@@ -490,6 +487,8 @@ class Recorder:
             )
 
     def _log_trail(self, t: np.ndarray, cols: Mapping[str, np.ndarray]) -> None:
+        """This block's stretch of the travelled path, as its own entity so that earlier
+        stretches stay drawn (latest-at) without being sent again."""
         idx, self._trail_bin = _decimate(t, self._trail_period, self._trail_bin)
         idx = np.union1d(idx, [len(t) - 1])
         x, y = cols["x"][idx], cols["y"][idx]
@@ -497,12 +496,18 @@ class Recorder:
         idx = idx[ok]
         if len(idx) == 0:
             return
-        start = len(self._trail)
         new = np.column_stack((x[ok], y[ok], np.full(len(idx), PATH_HEIGHT)))
-        self._trail = np.concatenate((self._trail, new))
-        strips = [self._trail[: start + k + 1] for k in range(len(idx))]
+        head = 0 if self._trail_last is None else 1
+        points = new if self._trail_last is None else np.vstack((self._trail_last, new))
+        self._trail_last = new[-1:]
+        entity = f"world/trajectory/{self._trail_blocks:05d}"
+        self._trail_blocks += 1
+        self._rec.log(
+            entity, rr.LineStrips3D.from_fields(colors=[ACCENT], radii=[0.008]), static=True
+        )
+        strips = [points[: head + k + 1] for k in range(len(idx))]
         self._rec.send_columns(
-            "world/trajectory",
+            entity,
             indexes=[rr.TimeColumn(TIMELINE, duration=t[idx])],
             columns=rr.LineStrips3D.columns(strips=strips),
         )

@@ -81,7 +81,7 @@ def run(
         )
     recorder = None
     if (out is not None and record) or spawn:
-        from friwalk_mj.model import load_model
+        from friwalk_mj.model import reference_model
         from friwalk_mj.recording import Recorder
 
         recorder = Recorder(
@@ -90,7 +90,7 @@ def run(
             recording_id=f"{scenario.name}-seed{scenario.seed}",
             path_xy=path_polyline(scenario.path.build()),
             T_d=scenario.guidance.T_d,
-            model=load_model(),
+            model=reference_model(),
         )
     try:
         result = simulate(scenario, guidance=guidance, sink=recorder)

@@ -163,8 +163,10 @@ def test_damper_torque_is_minus_kv_ctrl_wheel_speed(plant: MujocoPlant) -> None:
     assert truth.tau_b_right == pytest.approx(
         -b_max * levels[1] * truth.wheel_speed_right, rel=1e-12
     )
+    # MuJoCo's own damper, evaluated at the current state, gives the same torque.
+    mujoco.mj_forward(plant.model, plant.data)
     brake = plant.model.actuator(names.BRAKE_ACTUATOR_LEFT).id
-    assert float(plant.data.actuator_force[brake]) == truth.tau_b_left
+    assert float(plant.data.actuator_force[brake]) == pytest.approx(truth.tau_b_left, rel=1e-12)
 
 
 def _ideal_steady_turn(p: WalkerParams, levels: tuple[float, float]) -> tuple[float, float]:

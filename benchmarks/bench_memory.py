@@ -1,0 +1,154 @@
+"""Long runs: peak resident memory of a 60 s and a 600 s recorded run, each in a fresh process.
+
+Each run is paper-uncooperative on MuJoCo (the person keeps pushing away from the path) on a
+back-and-forth path of 568 m (lanes of 20 m, 4 m apart: ``benchmarks.serpentine``) so that it
+lasts its whole ``duration`` (the paper's 15.8 m path is completed in ~46 s even by this
+person), written by ``runner.run`` with ``record=True`` into a temporary run directory. The
+child process reads its own ``VmHWM`` (peak resident set) and ``VmRSS`` from
+``/proc/self/status`` twice: after imports and model compilation (baseline) and after the run; it also reports the recording's size. The parent prints the
+figures; ``getrusage(RUSAGE_CHILDREN).ru_maxrss`` is printed as a cross-check (it is the largest
+child so far, so it only confirms the larger run).
+
+Judged: peak of the 600 s run <= 1.2x the peak of the 60 s run. Reported: recording size per
+simulated second of both runs (a constant rate means the recording grows linearly), and the same
+pair of runs without recording (``record=False``), which separates the loop's memory from the
+recorder's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from benchmarks import Result, bench_main, judged, on_path, report, serpentine
+
+SCENARIO = "paper-uncooperative"
+DURATIONS = (60.0, 600.0)
+QUICK_DURATIONS = (10.0, 60.0)
+TARGET_RATIO = 1.2
+PATH_LENGTH = 600.0  # [m] of waypoints; 568 m after the corners; 600 s at 0.6 m/s is 360 m
+
+
+def _status_kb(field: str) -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1])
+    return -1
+
+
+def child(duration: float, out_dir: str, record: bool = True) -> dict[str, float]:
+    """Run in the fresh process: one run; returns the figures (memory in MB)."""
+    import dataclasses
+
+    import scenarios
+    from friwalk_mj.model import load_model
+    from friwalk_mj.mujoco_plant import MujocoPlant
+    from friwalk_mj.recording import Recorder  # noqa: F401 - import cost belongs to the baseline
+    from friwalk_mj.runner import run
+
+    base = dataclasses.replace(scenarios.get(SCENARIO), plant="mujoco")
+    scenario = on_path(base, serpentine(PATH_LENGTH), duration)
+    load_model()
+    MujocoPlant()
+    base_hwm, base_rss = _status_kb("VmHWM"), _status_kb("VmRSS")
+    start = time.perf_counter()
+    result = run(scenario, out_dir, record=record)
+    wall = time.perf_counter() - start
+    rrd = Path(out_dir) / "recording.rrd"
+    size = rrd.stat().st_size / 1e6 if rrd.exists() else 0.0
+    return {
+        "duration": duration,
+        "sim_time": len(result.series["t"]) * scenario.control_period,
+        "completed": bool(result.metrics["completed"]),
+        "wall": wall,
+        "baseline_hwm_mb": base_hwm / 1024,
+        "baseline_rss_mb": base_rss / 1024,
+        "peak_hwm_mb": _status_kb("VmHWM") / 1024,
+        "end_rss_mb": _status_kb("VmRSS") / 1024,
+        "recording_mb": size,
+    }
+
+
+def measure(duration: float, record: bool = True) -> dict[str, float]:
+    """One fresh subprocess running :func:`child`; its figures."""
+    root = str(Path(__file__).resolve().parents[1])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    with tempfile.TemporaryDirectory(prefix="friwalk-bench-mem-") as out:
+        flag = "1" if record else "0"
+        proc = subprocess.run(
+            [sys.executable, "-m", "benchmarks.bench_memory", "--child", str(duration), out, flag],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=False,
+        )
+    if proc.returncode != 0:
+        raise RuntimeError(f"memory child ({duration} s) failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run(quick: bool = False) -> list[Result]:
+    short_d, long_d = QUICK_DURATIONS if quick else DURATIONS
+    print(
+        f"[memory] {SCENARIO} on mujoco on a {PATH_LENGTH:.0f} m serpentine, recorded, "
+        f"{short_d:.0f} s and {long_d:.0f} s runs, each in a fresh process"
+    )
+    figures = {}
+    for d in (short_d, long_d):
+        f = measure(d)
+        figures[d] = f
+        print(
+            f"[memory] {d:.0f} s run: {f['sim_time']:.1f} s simulated in {f['wall']:.1f} s "
+            f"(completed {f['completed']}); VmHWM baseline {f['baseline_hwm_mb']:.0f} MB -> peak "
+            f"{f['peak_hwm_mb']:.0f} MB (+{f['peak_hwm_mb'] - f['baseline_hwm_mb']:.0f} MB), "
+            f"RSS at end {f['end_rss_mb']:.0f} MB; recording {f['recording_mb']:.1f} MB "
+            f"= {1e3 * f['recording_mb'] / f['sim_time']:.0f} kB per simulated s"
+        )
+    bare = {d: measure(d, record=False) for d in (short_d, long_d)}
+    for d, f in bare.items():
+        print(
+            f"[memory] {d:.0f} s run without recording (out dir, record=False): VmHWM baseline "
+            f"{f['baseline_hwm_mb']:.0f} MB -> peak {f['peak_hwm_mb']:.0f} MB, RSS at end "
+            f"{f['end_rss_mb']:.0f} MB"
+        )
+    bare_ratio = bare[long_d]["peak_hwm_mb"] / bare[short_d]["peak_hwm_mb"]
+    print(f"[memory] without recording: peak ratio {bare_ratio:.2f}")
+    maxrss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(f"[memory] getrusage(RUSAGE_CHILDREN).ru_maxrss: {maxrss:.0f} MB (largest child)")
+    short, long_ = figures[short_d], figures[long_d]
+    ratio = long_["peak_hwm_mb"] / short["peak_hwm_mb"]
+    growth_short = short["peak_hwm_mb"] - short["baseline_hwm_mb"]
+    growth_long = long_["peak_hwm_mb"] - long_["baseline_hwm_mb"]
+    per_s = {d: 1e3 * f["recording_mb"] / f["sim_time"] for d, f in figures.items()}
+    print(
+        f"[memory] peak ratio {long_d:.0f} s / {short_d:.0f} s = {ratio:.2f} (target <= "
+        f"{TARGET_RATIO}); growth over baseline {growth_short:.0f} MB -> {growth_long:.0f} MB; "
+        f"recording rate {per_s[short_d]:.0f} -> {per_s[long_d]:.0f} kB/s "
+        f"({per_s[long_d] / per_s[short_d]:.2f}x)"
+    )
+    ls, ll = f"{short_d:.0f}s", f"{long_d:.0f}s"
+    return [
+        report(f"memory.peak_{ls}", short["peak_hwm_mb"], "MB", "VmHWM"),
+        report(f"memory.peak_{ll}", long_["peak_hwm_mb"], "MB", "VmHWM"),
+        judged("memory.peak_ratio", ratio, "x", "<=", TARGET_RATIO, f"{ll} / {ls}"),
+        report(f"memory.run_growth_{ll}", growth_long, "MB", "peak - baseline (imports, model)"),
+        report(f"memory.peak_{ll}_no_record", bare[long_d]["peak_hwm_mb"], "MB", "record=False"),
+        report("memory.peak_ratio_no_record", bare_ratio, "x", f"{ll} / {ls}, record=False"),
+        report(f"memory.recording_rate_{ls}", per_s[short_d], "kB/sim-s", "recording.rrd"),
+        report(f"memory.recording_rate_{ll}", per_s[long_d], "kB/sim-s", "recording.rrd"),
+        report(f"memory.recording_size_{ll}", long_["recording_mb"], "MB", "recording.rrd"),
+    ]
+
+
+if __name__ == "__main__":
+    if len(sys.argv) >= 4 and sys.argv[1] == "--child":
+        print(json.dumps(child(float(sys.argv[2]), sys.argv[3], sys.argv[4:5] != ["0"])))
+        raise SystemExit(0)
+    raise SystemExit(bench_main(run))
