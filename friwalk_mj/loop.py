@@ -149,6 +149,7 @@ def simulate(
     person = Person(scenario.person, path, walker, dt, person_rng, s0=onboard.state.s)
     injector = onboard.faults
     length = path.length
+    near_end = length - 2.0 * scenario.goal_tolerance
 
     n_ticks = math.ceil(scenario.duration / dt - 1e-9)
     rows = np.zeros((n_ticks, len(SERIES_KEYS)))
@@ -190,10 +191,12 @@ def simulate(
                 # Mark the block sent first: an interruption during the send must not resend it.
                 block, sent = _block(rows, sent, made), made
                 sink.log_block(block)
-            p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, length)
-            if p_end >= 0.0 and abs(l_end) <= scenario.goal_tolerance:
-                completion_time = truth.t
-                break
+            # Completion can only happen with the closest path point near the end: test there.
+            if s_metric >= near_end:
+                p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, length)
+                if p_end >= 0.0 and abs(l_end) <= scenario.goal_tolerance:
+                    completion_time = truth.t
+                    break
             plant.advance(n_sub)
     except KeyboardInterrupt as error:
         aborted = ("interrupted", error)
