@@ -17,6 +17,20 @@ BRAKE_ACTIVE_LEVEL = 0.01
 # Yaw jerk is differentiated over 0.1 s: what a hand feels (human tactile bandwidth for
 # whole-arm loads is a few hertz), not the 100 Hz ripple of a 10 ms zero-order hold.
 JERK_WINDOW = 0.1
+# Braking episodes closer than this are one intervention to the person: the hands do not
+# separate brake pulses a quarter of a second apart (and estimator noise makes such pulses).
+INTERVENTION_GAP = 0.25
+
+
+def count_episodes(mask: np.ndarray, min_gap_ticks: int) -> int:
+    """Runs of True in ``mask``, runs separated by fewer than ``min_gap_ticks`` False merged."""
+    if not mask.any():
+        return 0
+    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    starts, ends = edges[::2], edges[1::2]
+    gaps = starts[1:] - ends[:-1]
+    return 1 + int(np.count_nonzero(gaps >= min_gap_ticks))
 
 
 def longest_run(mask: np.ndarray) -> int:
@@ -62,7 +76,8 @@ def compute_metrics(
     Definitions: ``brake_energy_J`` = integral of -(tau_b_l a_l' + tau_b_r a_r') dt (>= 0, heat
     in the brakes); ``human_work_J`` = integral of (tau_h_l a_l' + tau_h_r a_r') dt;
     ``brake_active_fraction`` = share of ticks with either level > 1 % or the holding brake on;
-    ``brake_interventions`` = number of inactive-to-active transitions; ``transient_end_s`` =
+    ``brake_interventions`` = number of braking episodes, episodes less than
+    ``INTERVENTION_GAP`` apart counted as one (a person does not feel them apart); ``transient_end_s`` =
     first time V <= T_d; ``fraction_V_below_Td`` = share of ticks after it with V <= T_d;
     ``mean_abs_lateral_error_after_transient_m`` = mean |l| from then on.
 
@@ -89,7 +104,7 @@ def compute_metrics(
         | (series["level_right"] > BRAKE_ACTIVE_LEVEL)
         | (series["hold"] > 0.5)
     )
-    rising = int(np.count_nonzero(active[1:] & ~active[:-1]) + (1 if n and active[0] else 0))
+    episodes = count_episodes(active, max(1, round(INTERVENTION_GAP / dt)))
     abs_l = np.abs(series["l"])
     jerk = yaw_jerk(series["omega"], dt)
     V = series["V"]
@@ -114,7 +129,7 @@ def compute_metrics(
         "fraction_V_below_Td": fraction_below,
         "brake_energy_J": float(brake_power.sum() * dt),
         "brake_active_fraction": float(active.mean()) if n else 0.0,
-        "brake_interventions": rising,
+        "brake_interventions": episodes,
         "infeasible_fraction": float(np.mean(series["infeasible"] > 0.5)) if n else 0.0,
         "human_work_J": float(human_power.sum() * dt),
         "longest_braking_s": longest_run(active) * dt,

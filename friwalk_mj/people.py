@@ -11,11 +11,12 @@ rollator pushing forces are tens of newtons). The person perceives the true walk
   Two sinusoids in quadrature of ``disturbance_amplitude`` [N m] are added to the wheel torques.
 - ``uncooperative`` (the paper's Fig. 8): regulates its speed like the cooperative person but
   wants to walk away from the path, at ``divergence_angle`` to it on the side it is on
-  (sigma = +1 left of the path, l >= 0, else -1). It steers towards that heading with its own
-  gains, omega_goal = k3 wrap(theta_d(s) + sigma psi - theta), u_n^h = -k4 (omega - omega_goal)/a_n,
-  and pushes that turning torque as hard as it can up to a bound that swings sinusoidally,
-  |u_n^h| <= A (3 + sin(2 pi f t)) / 4, i.e. between A/2 and A. Unguided, it leaves the path for
-  good along a straight line; guided, the brakes must out-torque a push of up to A.
+  (sigma = +1 left of the path, l >= 0, else -1). It turns towards that heading as hard as it
+  can: omega_goal = k3 wrap(theta_d(s) + sigma psi - theta), and the turning torque is
+  u_n^h = B clip((omega_goal - omega) / (0.1 k3), -1, 1), at its bound B once the heading is more
+  than ~0.1 rad off, with the bound swinging sinusoidally, B = A (3 + sin(2 pi f t)) / 4, between
+  A/2 and A. Unguided, it leaves the path for good along a straight line; guided, the brakes must
+  out-torque a push of A.
 - ``steady``: a constant forward force on each handle (for tests).
 """
 
@@ -66,7 +67,7 @@ class PersonParams:
     gains: FollowingGains = field(default_factory=_default_person_gains)
     disturbance_amplitude: float = 0.1
     disturbance_frequency: float = 0.5
-    push_amplitude: float = 0.3
+    push_amplitude: float = 0.2
     push_frequency: float = 0.1
     divergence_angle: float = math.pi / 4
     steady_force: float = 5.0
@@ -133,11 +134,12 @@ class Person:
             sigma = 1.0 if out.l >= 0.0 else -1.0
             goal = self._path.heading(self._s) + sigma * p.divergence_angle
             omega_goal = p.gains.k3 * wrap_angle(goal - pose.theta)
-            u_n = -p.gains.k4 * (truth.omega - omega_goal) / w.a_n
             bound = (
                 p.push_amplitude * (3.0 + math.sin(2 * math.pi * p.push_frequency * truth.t)) / 4
             )
-            u_n = min(max(u_n, -bound), bound)
+            # As hard as it can: the full bound once the yaw-rate error exceeds what ~0.1 rad of
+            # heading error asks for, proportional below (no chatter at its goal heading).
+            u_n = bound * min(max((omega_goal - truth.omega) / (0.1 * p.gains.k3), -1.0), 1.0)
         tau_l = 0.5 * (u_f - u_n) + w.b_w * truth.wheel_speed_left
         tau_r = 0.5 * (u_f + u_n) + w.b_w * truth.wheel_speed_right
         if p.kind == "cooperative" and p.disturbance_amplitude > 0.0:

@@ -51,6 +51,7 @@ class ReproduceConfig:
         friction_capacity: capacity per wheel of the friction brake compared [N m].
         pushes: uncooperative pushes A for the walk-time study [N m].
         long_duration: time allowed to the walk-time runs [s].
+        holding_duration: how long a push must be held in the holding-limit runs [s].
         horizon: if set, every run is cut to this many seconds (a quick check, not results).
     """
 
@@ -60,8 +61,9 @@ class ReproduceConfig:
     bisection_steps: int = 6
     speed_gains: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0)
     friction_capacity: float = 1.0
-    pushes: tuple[float, ...] = (0.1, 0.2, 0.3, 0.5, 0.8, 1.0, 1.2, 1.4)
+    pushes: tuple[float, ...] = (0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.1)
     long_duration: float = 900.0
+    holding_duration: float = 300.0
     horizon: float | None = None
 
     @classmethod
@@ -93,7 +95,9 @@ def _with_push(scenario: Scenario, push: float) -> Scenario:
 
 
 def _held(result: RunResult, tunnel: float) -> bool:
-    return bool(result.metrics["completed"]) and result.metrics["max_abs_lateral_error_m"] <= tunnel
+    """Held: the walker stayed within the tunnel for the whole run (completed or not: a walker
+    held but slowed to a crawl is the paper's "over 500 s")."""
+    return result.metrics["max_abs_lateral_error_m"] <= tunnel
 
 
 def holding_limit(
@@ -101,6 +105,7 @@ def holding_limit(
 ) -> dict[str, Any]:
     """Largest push A held at the person's desired ``speed``, by bisection (held is monotone in A)."""
     person = base.person
+    base = dataclasses.replace(base, duration=min(base.duration, config.holding_duration))
     lo, hi = 0.0, config.push_high
     tried = []
     for _ in range(config.bisection_steps):
@@ -312,11 +317,15 @@ def render_results(results: dict[str, Any]) -> str:
         "",
         "## Largest uncooperative push held (MuJoCo, guided)",
         "",
-        "| desired speed [m/s] | largest push held [N m] | first push lost [N m] | slowest held walk [s] |",
+        "| desired speed [m/s] | largest push held [N m] | first push lost [N m] | slowest completed held walk [s] |",
         "| --- | --- | --- | --- |",
     ]
     for row in results["holding_limit"]:
-        held_times = [t["completion_time_s"] for t in row["tried"] if t["held"]]
+        held_times = [
+            t["completion_time_s"]
+            for t in row["tried"]
+            if t["held"] and t["completion_time_s"] is not None
+        ]
         lines.append(
             f"| {row['speed_m_s']:.2f} | {row['largest_push_held_Nm']:.3f} | "
             f"{row['first_push_lost_Nm']:.3f} | {_fmt(max(held_times), 1) if held_times else '-'} |"

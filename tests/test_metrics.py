@@ -46,6 +46,17 @@ def test_energy_work_and_interventions() -> None:
     assert m["fraction_V_below_Td"] == 1.0
 
 
+def test_episodes_closer_than_the_gap_are_one_intervention() -> None:
+    from friwalk_mj.metrics import count_episodes
+
+    mask = np.zeros(100, dtype=bool)
+    mask[10:20] = mask[22:30] = True  # 2 ticks apart: one
+    mask[60:70] = True  # 30 ticks later: another
+    assert count_episodes(mask, 25) == 2
+    assert count_episodes(mask, 1) == 3
+    assert count_episodes(np.zeros(5, dtype=bool), 25) == 0
+
+
 def test_longest_run() -> None:
     assert longest_run(np.array([], dtype=bool)) == 0
     assert longest_run(np.array([False, True, True, False, True])) == 2
