@@ -184,7 +184,7 @@ def follow(
     V_d = 0.5 * (
         g.k6 * (p * p + l * l)
         + g.k1 * err * err
-        + g.k7 * (omega - omega_d) ** 2
-        + g.k8 * (v - g.v_d) ** 2
+        + g.k7 * (omega - omega_d) * (omega - omega_d)
+        + g.k8 * (v - g.v_d) * (v - g.v_d)
     )
     return FollowingOutput(u_n, u_f, p, l, th, delta, omega_d, omega_d_dot, s_dot, V_d)

@@ -145,6 +145,28 @@ def initial_state(path: Path, x: float, y: float) -> GuidanceState:
     return GuidanceState(t=0.0, s=path.project(x, y), v_prev=0.0, v_dot=0.0)
 
 
+# Inputs beyond these are not a walker's state but a broken sensor or estimate: the tick
+# releases the brakes instead of computing with them (positions [m], speeds [rad/s], torques
+# [N m]; each is orders of magnitude beyond anything physical, and keeps float arithmetic far
+# from overflow).
+_PLAUSIBLE = (1e6, 1e6, 1e6, 1e4, 1e4, 1e5, 1e5)
+_NO_LAW = FollowingOutput(*(math.nan,) * 10)
+
+
+def _plausible(inputs: GuidanceInputs) -> bool:
+    return all(
+        abs(value) <= bound
+        for value, bound in zip(inputs[:7], _PLAUSIBLE, strict=True)  # also False for NaN
+    )
+
+
+def _released(state: GuidanceState, dt: float) -> tuple[GuidanceState, GuidanceOutput]:
+    """The safe output for an input that cannot be a walker's state: both brakes released."""
+    nan = math.nan
+    output = GuidanceOutput(0.0, 0.0, False, 0.0, 0.0, 0.0, 0.0, nan, nan, False, nan, _NO_LAW)
+    return state._replace(t=state.t + dt), output
+
+
 def _about_to_turn(wheel_speed: float, push: float, resolution: float) -> float:
     """The wheel speed, or at rest (|w| < resolution) the push's direction at the resolution."""
     if abs(wheel_speed) >= resolution or push == 0.0 or not math.isfinite(push):
@@ -164,7 +186,11 @@ def guidance_step(
     """One control tick of period ``dt`` [s]: returns the next state and this tick's command.
 
     ``brake``: the walker's brake model (None: the paper's viscous brake with ``walker.b_max``).
+    A non-finite or implausible input (beyond ``_PLAUSIBLE``) gives the safe output: both
+    brakes released, NaN diagnostics, the state unchanged but for its clock.
     """
+    if not _plausible(inputs):
+        return _released(state, dt)
     w_l, w_r = inputs.wheel_speed_left, inputs.wheel_speed_right
     v, omega = body_velocity(w_l, w_r, walker.r, walker.d)
 

@@ -1,0 +1,101 @@
+"""Property tests over one guidance tick: whatever the state, the command is safe.
+
+Random poses, wheel speeds (zero, tiny, huge, negative), human torques and NaN inputs: the brake
+levels are finite and in [0, 1]; with a non-finite input they are the documented safe output
+(0, released) or stay within range.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controllers.brakes import BrakeModel
+from controllers.guidance import GuidanceInputs, GuidanceParams, guidance_step, initial_state
+from controllers.monitor import Health, MonitorParams, safe_levels
+from controllers.path import Path
+from controllers.walker import WalkerParams
+
+WALKER = WalkerParams(r=0.1, d=0.5, b_w=0.1, b_max=0.1, m_body=9.2, J_body=0.95, J_w=0.0025, a=0.16)
+PATH = Path.from_waypoints([(0.0, 0.0), (6.0, 0.0), (10.0, 4.0), (15.0, 4.0)], corner_radius=1.5)
+BRAKES = [None, BrakeModel("viscous", b_max=0.1), BrakeModel("friction", b_max=0.1, torque_max=1.0)]
+
+speeds = st.one_of(
+    st.just(0.0),
+    st.just(-0.0),
+    st.floats(-1e-9, 1e-9),
+    st.floats(-1e6, 1e6),
+    st.floats(-20.0, 20.0),
+)
+torques = st.one_of(st.just(0.0), st.floats(-1e4, 1e4), st.floats(-5.0, 5.0))
+coordinates = st.floats(-1e3, 1e3)
+angles = st.floats(-10.0, 10.0)
+anything = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.just(math.nan))
+
+
+def _check(out) -> None:
+    for level in (out.level_left, out.level_right):
+        assert math.isfinite(level)
+        assert 0.0 <= level <= 1.0
+    assert math.isfinite(out.b_left) and 0.0 <= out.b_left <= WALKER.b_max + 1e-15
+    assert math.isfinite(out.b_right) and 0.0 <= out.b_right <= WALKER.b_max + 1e-15
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    x=coordinates,
+    y=coordinates,
+    theta=angles,
+    w_l=speeds,
+    w_r=speeds,
+    tau_l=torques,
+    tau_r=torques,
+    s=st.floats(-5.0, 25.0),
+    policy=st.sampled_from(["best_effort", "stop_and_release"]),
+    brake=st.sampled_from(BRAKES),
+)
+def test_any_finite_state_gives_levels_in_range(
+    x, y, theta, w_l, w_r, tau_l, tau_r, s, policy, brake
+):
+    params = GuidanceParams(policy=policy)
+    state = initial_state(PATH, 1.0, 1.0)._replace(s=s)
+    inputs = GuidanceInputs(x, y, theta, w_l, w_r, tau_l, tau_r)
+    for _ in range(3):  # a few ticks: the filters and timers in the state stay sane too
+        state, out = guidance_step(params, WALKER, PATH, 0.01, state, inputs, brake)
+        _check(out)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    field=st.integers(0, 6),
+    value=anything,
+    brake=st.sampled_from(BRAKES),
+)
+def test_a_non_finite_input_never_leaks_into_the_command(field, value, brake):
+    values = [1.0, 1.0, 1.5, 5.0, 5.5, 0.6, 0.5]
+    values[field] = value
+    state = initial_state(PATH, 1.0, 1.0)
+    _, out = guidance_step(
+        GuidanceParams(), WALKER, PATH, 0.01, state, GuidanceInputs(*values), brake
+    )
+    _check(out)
+    if not math.isfinite(value) or abs(value) > 1e6:
+        # Not a walker's state: the documented safe output, both brakes released.
+        assert (out.level_left, out.level_right, out.hold) == (0.0, 0.0, False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    levels=st.tuples(anything, anything),
+    previous=st.tuples(anything, anything),
+    degraded=st.booleans(),
+    faulty=st.one_of(st.none(), st.floats(0.0, 1.0)),
+)
+def test_safe_levels_are_always_in_range(levels, previous, degraded, faulty):
+    health = Health(None, False, False, faulty is not None, False, False, degraded, faulty)
+    out = safe_levels(MonitorParams(), health, levels, previous, 0.01)
+    assert all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in out)
+    if faulty is not None:
+        assert out == (faulty, faulty)
