@@ -100,6 +100,24 @@ def _held(result: RunResult, tunnel: float) -> bool:
     return result.metrics["max_abs_lateral_error_m"] <= tunnel
 
 
+def _walk(result: RunResult, tunnel: float) -> dict[str, Any]:
+    m = result.metrics
+    return {
+        "completion_time_s": m["completion_time_s"],
+        "held": _held(result, tunnel),
+        "sim_time_s": m["sim_time_s"],
+        "max_abs_lateral_error_m": m["max_abs_lateral_error_m"],
+    }
+
+
+def _walk_cell(walk: dict[str, Any]) -> str:
+    if walk["completion_time_s"] is not None:
+        return f"{walk['completion_time_s']:.1f}" + ("" if walk["held"] else " (left the tunnel)")
+    if walk["held"]:
+        return f"> {walk['sim_time_s']:.0f}, held (not completed)"
+    return f"lost (max abs(l) {walk['max_abs_lateral_error_m']:.1f} m)"
+
+
 def holding_limit(
     base: Scenario, speed: float, config: ReproduceConfig, run: Callable[[Scenario], RunResult]
 ) -> dict[str, Any]:
@@ -182,9 +200,7 @@ def reproduce(
     )
     walk_times = {
         brake: [
-            run(_with_push(_with_brake(long_base, brake, config), push)).metrics[
-                "completion_time_s"
-            ]
+            _walk(run(_with_push(_with_brake(long_base, brake, config), push)), config.tunnel)
             for push in config.pushes
         ]
         for brake in ("viscous", "friction")
@@ -273,12 +289,18 @@ def _brake_figures(out: Path, viscous, friction, walk, config: ReproduceConfig) 
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for brake in ("viscous", "friction"):
-        times = [t if t is not None else np.nan for t in walk[brake]]
-        ax.semilogy(walk["pushes_Nm"], times, "o-", label=f"{brake} brake")
+    for brake, color in (("viscous", "C0"), ("friction", "C1")):
+        pushes = walk["pushes_Nm"]
+        times = [w["completion_time_s"] or np.nan for w in walk[brake]]
+        ax.semilogy(pushes, times, "o-", color=color, label=f"{brake} brake, completed")
+        stalled = [(p, w["sim_time_s"]) for p, w in zip(pushes, walk[brake], strict=True)
+                   if w["completion_time_s"] is None and w["held"]]  # fmt: skip
+        if stalled:
+            ax.semilogy(*zip(*stalled, strict=True), "^", color=color, ms=9,
+                        label=f"{brake}: held, not completed by then")  # fmt: skip
     ax.axhline(500, color="red", ls="--", lw=1, label="paper: over 500 s")
     ax.set_xlabel("uncooperative turning push A [N m]")
-    ax.set_ylabel("time to complete the path [s] (gaps: not held)")
+    ax.set_ylabel("time to complete the path [s] (gaps: lost)")
     ax.set_title("Walk time against the uncooperative push (MuJoCo)", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
@@ -374,13 +396,13 @@ def render_results(results: dict[str, Any]) -> str:
     walk = results["walk_time_vs_push"]
     lines += [
         "",
-        "Walk time of the uncooperative person against its push (s; '-' = not held):",
+        "Walk time of the uncooperative person against its push [s]:",
         "",
         "| push A [N m] | viscous | friction |",
         "| --- | --- | --- |",
     ]
     for push, t_v, t_f in zip(walk["pushes_Nm"], walk["viscous"], walk["friction"], strict=True):
-        lines.append(f"| {push:.2f} | {_fmt(t_v, 1)} | {_fmt(t_f, 1)} |")
+        lines.append(f"| {push:.2f} | {_walk_cell(t_v)} | {_walk_cell(t_f)} |")
     lines.append("")
     return "\n".join(lines)
 

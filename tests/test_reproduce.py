@@ -79,3 +79,11 @@ def test_full_reproduce_shows_the_papers_claims(tmp_path: Path) -> None:
     # The time ratio depends on how hard the person regulates speed: lazier person, larger ratio.
     ratios = results["time_ratio"]
     assert ratios[0]["ratio"] > ratios[1]["ratio"] > 1.0
+    # "Over 500 s": a push the viscous brakes lose, a friction brake holds; a stronger one it
+    # holds too but slows the walk past 500 s (a viscous brake cannot slow a walker to a crawl).
+    walk = results["walk_time_vs_push"]
+    assert walk["viscous"][0]["completion_time_s"] is not None
+    assert not walk["viscous"][1]["held"]
+    assert walk["friction"][1]["held"] and walk["friction"][1]["completion_time_s"] is not None
+    assert walk["friction"][2]["held"] and walk["friction"][2]["completion_time_s"] is None
+    assert walk["friction"][2]["sim_time_s"] >= 500.0
