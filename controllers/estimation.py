@@ -235,7 +235,23 @@ def steady_state_gain(
     return K, P, S
 
 
-class PaperEstimator:
+class _EstimatorBase:
+    """What every estimator holds: the walker, the period, the figures and the brake model."""
+
+    def __init__(
+        self,
+        walker: WalkerParams,
+        dt: float,
+        params: EstimatorParams,
+        brake: BrakeModel | None,
+    ) -> None:
+        _check_dt(dt)
+        self.walker, self.dt, self.params = walker, dt, params
+        self.brake = brake if brake is not None else BrakeModel("viscous", b_max=walker.b_max)
+        self._res = params.encoder_resolution / dt  # one count per period [rad/s]
+
+
+class PaperEstimator(_EstimatorBase):
     """Per-wheel constant-acceleration Kalman filters on encoder counts, half-car torque (J_eq).
 
     State per wheel (alpha, alpha', alpha''); transition F = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]];
@@ -259,11 +275,7 @@ class PaperEstimator:
         params: EstimatorParams,
         brake: BrakeModel | None = None,
     ) -> None:
-        _check_dt(dt)
-        self.brake = brake if brake is not None else BrakeModel("viscous", b_max=walker.b_max)
-        self._res = params.encoder_resolution / dt  # one count per period [rad/s]
-        _check_dt(dt)
-        self.walker, self.dt, self.params = walker, dt, params
+        super().__init__(walker, dt, params, brake)
         self.J_eq = walker.J_eq
         q_jerk = (params.torque_rate_density / self.J_eq) ** 2
         F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
@@ -353,7 +365,7 @@ def _coupled_model(
     return F, G, 0.5 * (Q + Q.T)
 
 
-class CoupledEstimator:
+class CoupledEstimator(_EstimatorBase):
     """One Kalman filter over both wheels with the full M q'' = Q model (spec 2.2).
 
     State (alpha_l, alpha_r, alpha_l', alpha_r', tau^h_l, tau^h_r), plus v at the previous tick when
@@ -381,11 +393,7 @@ class CoupledEstimator:
         params: EstimatorParams,
         brake: BrakeModel | None = None,
     ) -> None:
-        _check_dt(dt)
-        self.brake = brake if brake is not None else BrakeModel("viscous", b_max=walker.b_max)
-        self._res = params.encoder_resolution / dt  # one count per period [rad/s]
-        _check_dt(dt)
-        self.walker, self.dt, self.params = walker, dt, params
+        super().__init__(walker, dt, params, brake)
         self._M_inv = np.linalg.inv(walker.wheel_mass_matrix)
         self._M_inv_list = self._M_inv.tolist()
         self._mar = walker.m_body * walker.a * walker.r
@@ -482,7 +490,7 @@ class CoupledEstimator:
         return Estimate(x[2], x[3], x[4], x[5], 0.5 * self.walker.r * (a_l + a_r))
 
 
-class OracleEstimator:
+class OracleEstimator(_EstimatorBase):
     """Passes the plant's true wheel speeds and human torques through (``inp.truth``).
 
     Which human torque is "true" is the caller's choice: to reproduce the loop without
@@ -499,11 +507,7 @@ class OracleEstimator:
         params: EstimatorParams,
         brake: BrakeModel | None = None,
     ) -> None:
-        _check_dt(dt)
-        self.brake = brake if brake is not None else BrakeModel("viscous", b_max=walker.b_max)
-        self._res = params.encoder_resolution / dt  # one count per period [rad/s]
-        _check_dt(dt)
-        self.walker, self.dt, self.params = walker, dt, params
+        super().__init__(walker, dt, params, brake)
 
     def reset(self) -> None:
         pass
