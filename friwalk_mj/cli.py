@@ -118,7 +118,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(
         f"{scenario.name}: position difference max {summary['position_difference_max_m']:.3f} m, "
         f"RMS {summary['position_difference_rms_m']:.3f} m; completion MuJoCo "
-        f"{summary['completion_time_mujoco_s']} s, unicycle {summary['completion_time_unicycle_s']} s"
+        f"{_seconds(summary['completion_time_mujoco_s'])}, unicycle "
+        f"{_seconds(summary['completion_time_unicycle_s'])}"
     )
     print(f"report in {out}/comparison.md")
     return 0
@@ -133,6 +134,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     reproduce(args.out, config, base_overrides=args.overrides)
     print(f"figures, results.md and results.json in {args.out}/")
     return 0
+
+
+def _seconds(value: float | None) -> str:
+    return "not completed" if value is None else f"{value:.2f} s"
 
 
 def _terminate(signum: int, frame: object) -> None:

@@ -55,14 +55,27 @@ def _account(mj: RunResult, uni: RunResult, summary: dict[str, Any]) -> list[str
     lines.append(
         f"Rear-axle side slip in MuJoCo: max {slip.max() * 1000:.1f} mm/s, RMS "
         f"{math.sqrt(float(np.mean(slip**2))) * 1000:.2f} mm/s (the unicycle has none by "
-        "construction); soft contacts let the tyres creep sideways under the casters' scrub."
+        "construction)."
     )
     v_mj, v_uni = float(np.mean(s_mj["v"][:n])), float(np.mean(s_uni["v"][:n]))
     lines.append(
         f"Mean forward speed over the common {n * mj.scenario.control_period:.1f} s: "
-        f"MuJoCo {v_mj:.3f} m/s, unicycle {v_uni:.3f} m/s. The unicycle neglects the casters' "
-        "rolling, swivel and spin inertia and the chassis pitch; the same handle forces therefore "
-        "move the MuJoCo walker differently, most in the transient when the casters swing round."
+        f"MuJoCo {v_mj:.3f} m/s, unicycle {v_uni:.3f} m/s. The unicycle leaves out the casters' "
+        "rolling, swivel and spin inertia, the chassis pitch and the contacts' compliance "
+        "(its rolling radius is the nominal r; MuJoCo's is shortened by the contact penetration)."
+    )
+    dpos = np.hypot(s_mj["x"][:n] - s_uni["x"][:n], s_mj["y"][:n] - s_uni["y"][:n])
+    t = s_mj["t"][:n]
+    k = int(np.argmax(dpos))
+    omega = np.abs(s_uni["omega"][:n])
+    turning = omega > 0.1
+    growth = np.diff(dpos, prepend=0.0)
+    share = float(growth[turning].clip(min=0).sum() / max(growth.clip(min=0).sum(), 1e-12))
+    lines.append(
+        f"The largest position difference, {dpos[k] * 100:.1f} cm, is at t = {t[k]:.1f} s; "
+        f"{100 * share:.0f} % of its growth happens while the walker turns faster than "
+        f"0.1 rad/s ({100 * float(np.mean(turning)):.0f} % of the time): turning is where the "
+        "casters scrub and swing and the rear wheels slip sideways."
     )
     e_mj, e_uni = mj.metrics["brake_energy_J"], uni.metrics["brake_energy_J"]
     lines.append(
