@@ -18,7 +18,9 @@ def _strip(metrics: dict) -> dict:
 
 def test_mujoco_runs_repeat_exactly_and_depend_on_the_seed() -> None:
     scenario = dataclasses.replace(
-        scenarios.with_overrides(scenarios.get("paper-uncooperative"), ["faults.encoder.kind=burst"]),
+        scenarios.with_overrides(
+            scenarios.get("paper-uncooperative"), ["faults.encoder.kind=burst"]
+        ),
         plant="mujoco",
         duration=12.0,
     )

@@ -37,14 +37,14 @@ CASES = {
         "brake",
         0.1,
         "symmetric",
-    ),  # fmt: skip
+    ),
     # Unresponsive is only visible while the guidance asks for braking: in the first seconds.
     "brake unresponsive": (
         ["faults.brake.kind=unresponsive", "faults.brake.side=right", "faults.brake.start=1"],
         "brake",
         0.1,
         "symmetric",
-    ),  # fmt: skip
+    ),
     "push spike": (["faults.push.kind=spike", "person.lean_force=40"], "push", 0.05, "none needed"),
 }
 
