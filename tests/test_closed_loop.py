@@ -123,3 +123,16 @@ def test_uncooperative_person_is_held_with_guidance_and_lost_without() -> None:
     l_abs = np.abs(unguided.series["l"])
     assert l_abs[-1] > 20.0
     assert np.all(np.diff(l_abs[-3000:]) > 0)
+
+
+def test_mujoco_guidance_on_encoders_only_keeps_V_below_Td() -> None:
+    """The default: MuJoCo walker, coupled estimator on quantised noisy encoder counts."""
+    scenario = scenarios.get("paper-cooperative")
+    assert scenario.plant == "mujoco" and scenario.estimator == "coupled"
+    result = simulate(scenario)
+    m = result.metrics
+    assert m["completed"]
+    assert m["fraction_V_below_Td"] == 1.0
+    assert m["max_V_after_transient"] <= scenario.guidance.T_d
+    # It really ran on estimates: they differ from the truth by the sensor noise, not zero.
+    assert 0.0 < m["human_torque_rmse_Nm"] < 0.1
