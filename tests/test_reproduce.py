@@ -50,7 +50,12 @@ def test_full_reproduce_shows_the_papers_claims(tmp_path: Path) -> None:
     """The claims of the paper's section V that hold in MuJoCo (see README, Results)."""
     results = reproduce(
         tmp_path,
-        ReproduceConfig(holding_speeds=(0.3, 0.6), speed_gains=(0.25, 4.0)),
+        ReproduceConfig(
+            holding_speeds=(0.3, 0.6),
+            speed_gains=(0.25, 4.0),
+            pushes=(0.2, 0.5, 0.9),
+            long_duration=600.0,
+        ),
         progress=False,
     )
     g, u = results["guided"], results["unguided"]
