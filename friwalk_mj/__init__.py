@@ -6,7 +6,15 @@ its metrics and time series.
 
 from __future__ import annotations
 
+import os
 from typing import Any
+
+# A control tick does only small linear algebra, where BLAS worker threads do nothing but spin:
+# measured, they cost a single run ~25 % extra CPU and made two sweep workers on two cores
+# oversubscribe them. One thread, unless the user chose otherwise; this takes effect only when
+# numpy has not been imported yet (the `friwalk` command, sweep workers).
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 
 def run(*args: Any, **kwargs: Any):
