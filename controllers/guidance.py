@@ -149,15 +149,18 @@ def initial_state(path: Path, x: float, y: float) -> GuidanceState:
 # releases the brakes instead of computing with them (positions [m], speeds [rad/s], torques
 # [N m]; each is orders of magnitude beyond anything physical, and keeps float arithmetic far
 # from overflow).
-_PLAUSIBLE = (1e6, 1e6, 1e6, 1e4, 1e4, 1e5, 1e5)
+_POSITION_BOUND, _SPEED_BOUND, _TORQUE_BOUND = 1e6, 1e4, 1e5
 _NO_LAW = FollowingOutput(*(math.nan,) * 10)
 
 
 def _plausible(inputs: GuidanceInputs) -> bool:
-    return all(
-        abs(value) <= bound
-        for value, bound in zip(inputs[:7], _PLAUSIBLE, strict=True)  # also False for NaN
-    )
+    """All of pose, wheel speeds and torques finite and within bounds (False for NaN)."""
+    x, y, theta, w_l, w_r, tau_l, tau_r = inputs[:7]
+    p, w, t = _POSITION_BOUND, _SPEED_BOUND, _TORQUE_BOUND
+    return (
+        abs(x) <= p and abs(y) <= p and abs(theta) <= p
+        and abs(w_l) <= w and abs(w_r) <= w and abs(tau_l) <= t and abs(tau_r) <= t
+    )  # fmt: skip
 
 
 def _released(state: GuidanceState, dt: float) -> tuple[GuidanceState, GuidanceOutput]:
@@ -186,7 +189,7 @@ def guidance_step(
     """One control tick of period ``dt`` [s]: returns the next state and this tick's command.
 
     ``brake``: the walker's brake model (None: the paper's viscous brake with ``walker.b_max``).
-    A non-finite or implausible input (beyond ``_PLAUSIBLE``) gives the safe output: both
+    A non-finite or implausible input (beyond the ``_*_BOUND`` values) gives the safe output: both
     brakes released, NaN diagnostics, the state unchanged but for its clock.
     """
     if not _plausible(inputs):
