@@ -29,6 +29,9 @@ from controllers.errors import InvalidParameter
 from controllers.path import Path
 from controllers.walker import WalkerParams
 
+# Fast walking is about 2 m/s; a desired speed beyond this is not a person with a rollator.
+MAX_WALKING_SPEED = 3.0
+
 
 @dataclass(frozen=True)
 class FollowingGains:
@@ -67,8 +70,10 @@ class FollowingGains:
             raise InvalidParameter(
                 f"k_delta must lie in [3 pi/8, pi] = [1.178, 3.142], got {self.k_delta!r}"
             )
-        if not math.isfinite(self.v_d):
-            raise InvalidParameter(f"v_d must be finite, got {self.v_d!r}")
+        if not (0.0 <= self.v_d <= MAX_WALKING_SPEED):
+            raise InvalidParameter(
+                f"v_d must lie in [0, {MAX_WALKING_SPEED}] m/s (a walking speed), got {self.v_d!r}"
+            )
 
 
 class FollowingInputs(NamedTuple):

@@ -56,7 +56,9 @@ def _parser() -> argparse.ArgumentParser:
         help="override a field of every scenario (e.g. --set estimator=oracle)",
     )
     from benchmarks.run_all import add_bench_parser
+    from friwalk_mj.sweep import add_sweep_parser
 
+    add_sweep_parser(commands)
     add_bench_parser(commands)
     return parser
 
@@ -158,6 +160,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_compare(args)
         if args.command == "reproduce":
             return _cmd_reproduce(args)
+        if args.command == "sweep":
+            from friwalk_mj.sweep import cmd_sweep
+
+            return cmd_sweep(args)
         if args.command == "bench":
             from benchmarks.run_all import cmd_bench
 

@@ -1,0 +1,279 @@
+"""friwalk sweep: grid x seeds, reproducible across workers and backends, resumable, failure-proof."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from friwalk_mj import sweep
+from friwalk_mj.sweep import SweepSpec, expand, run_sweep
+from scenarios.scenario import ScenarioError
+
+SHORT = ("duration=3", "plant=unicycle")
+
+
+def _spec(plant: str = "unicycle", **changes) -> SweepSpec:
+    fields = {
+        "scenario": "paper-cooperative",
+        "grid": (("guidance.T_d", ("0.02", "0.5")),),
+        "seeds": 2,
+        "overrides": ("duration=3", f"plant={plant}"),
+        "jitter": (("person.gains.k3", 0.2),),
+    }
+    fields.update(changes)
+    return SweepSpec(**fields)
+
+
+def _metrics(out: Path, run_id: str) -> dict:
+    return json.loads((out / "runs" / run_id / "metrics.json").read_text())
+
+
+@pytest.mark.parametrize("plant", ["unicycle", "mujoco"])
+def test_one_and_two_workers_write_identical_results(tmp_path: Path, plant: str) -> None:
+    spec = _spec(plant)
+    one = run_sweep(spec, tmp_path / "one", workers=1, progress=False)
+    two = run_sweep(spec, tmp_path / "two", workers=2, progress=False)
+    assert (one.ran, one.finished, two.ran, two.finished) == (4, 4, 4, 4)
+    for name in ("results.csv", "summary.csv", "summary.md"):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
+    assert (tmp_path / "two" / "summary.png").stat().st_size > 0
+    header, *lines = (tmp_path / "one" / "results.csv").read_text().splitlines()
+    assert len(lines) == 4
+    assert "wall_time_s" not in header and "realtime_factor" not in header
+    assert "wall_time_s" in (tmp_path / "one" / "timing.csv").read_text().splitlines()[0]
+    rows = one.rows
+    # Run order: grid point, then seed; seed index i has one seed (and jitter) at every point.
+    assert [(r["point"], r["seed_index"]) for r in rows] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert rows[0]["seed"] == rows[2]["seed"] != rows[1]["seed"]
+    k3 = [r["jitter:person.gains.k3"] for r in rows]
+    assert k3[0] == k3[2] != k3[1]
+    assert all(0.8 * 0.8 <= v <= 0.8 * 1.2 for v in k3)  # the person's k3 is 0.8
+    # The seeds and the jitter reach the runs: different seeds give different runs.
+    assert rows[0]["human_work_J"] != rows[1]["human_work_J"]
+    scenario = json.loads(
+        (tmp_path / "one" / "runs" / rows[1]["run"] / "scenario.json").read_text()
+    )
+    assert scenario["seed"] == rows[1]["seed"]
+    assert scenario["scenario"]["person"]["gains"]["k3"] == k3[1]
+    assert scenario["scenario"]["plant"] == plant
+
+
+def test_resume_skips_finished_and_failed_runs(tmp_path: Path, capsys) -> None:
+    spec = _spec()
+    first = run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert (first.ran, first.skipped) == (4, 0)
+    csv_first = (tmp_path / "results.csv").read_bytes()
+    ids = [run.id for run in first.runs]
+    paths = [tmp_path / "runs" / run_id / "metrics.json" for run_id in ids]
+    # An interrupted sweep: one run never wrote metrics, one was interrupted, one failed.
+    paths[1].unlink()
+    interrupted = _metrics(tmp_path, ids[2]) | {"status": "interrupted"}
+    paths[2].write_text(json.dumps(interrupted))
+    failed = {"status": "failed", "error": "RuntimeError: earlier failure"}
+    paths[3].write_text(json.dumps(failed))
+    before = {i: paths[i].stat().st_mtime_ns for i in (0, 3)}
+
+    second = run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert (second.ran, second.skipped) == (2, 2)
+    assert {i: paths[i].stat().st_mtime_ns for i in (0, 3)} == before
+    assert _metrics(tmp_path, ids[2])["status"] == "finished"
+    assert [r["status"] for r in second.rows] == ["finished", "finished", "finished", "failed"]
+    assert second.rows[3]["error"] == "RuntimeError: earlier failure"
+
+    paths[3].unlink()  # the failed one again: all runs now as in the first sweep
+    third = run_sweep(spec, tmp_path, workers=2, progress=True)
+    assert (third.ran, third.skipped) == (1, 3)
+    bar = capsys.readouterr().err
+    assert "(3/4 already done)" in bar and "done=1, failed=0" in bar
+    assert (tmp_path / "results.csv").read_bytes() == csv_first
+    assert json.loads((tmp_path / "sweep.json").read_text())["skipped"] == 3
+
+
+def test_files_are_in_run_order_whatever_the_completion_order(tmp_path: Path) -> None:
+    spec = _spec()
+    result = run_sweep(spec, tmp_path / "a", workers=1, progress=False)
+    sweep.write_outputs(spec, result.runs, list(reversed(result.rows)), tmp_path / "b")
+    for name in ("results.csv", "summary.csv", "timing.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def _cli_args(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="friwalk")
+    sweep.add_sweep_parser(parser.add_subparsers(dest="command", required=True))
+    return parser.parse_args(["sweep", *argv])
+
+
+def test_failing_runs_are_recorded_and_the_sweep_completes(tmp_path: Path, capsys) -> None:
+    """A 400 N push spike tips the MuJoCo walker over at t = 0.58 s (PhysicsError, RunAborted):
+    a valid scenario that fails at run time. The other runs finish."""
+    argv = ["paper-cooperative", "--grid", "faults.push.force=0,400", "--seeds", "2"]
+    argv += [
+        "--set",
+        "duration=3",
+        "--set",
+        "faults.push.kind=spike",
+        "--set",
+        "faults.push.start=0.5",
+    ]
+    argv += ["--workers", "2", "--no-progress", "--out", str(tmp_path)]
+    assert sweep.cmd_sweep(_cli_args(*argv)) == 1
+    assert "4 runs, 2 finished, 2 failed" in capsys.readouterr().out
+
+    lines = (tmp_path / "results.csv").read_text().splitlines()
+    assert len(lines) == 5
+    rows = _read_csv(tmp_path)
+    for row in rows:
+        if row["faults.push.force"] == "0":
+            assert row["status"] == "finished" and row["error"] == ""
+        else:
+            assert row["status"] == "failed"
+            assert "tipped over" in row["error"]
+            assert float(row["sim_time_s"]) == pytest.approx(0.58, abs=0.02)  # partial metrics
+            metrics = _metrics(tmp_path, row["run"])
+            assert metrics["status"] == "failed" and metrics["error"] == row["error"]
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| 0 | 2 / 2 |" in summary and "| 400 | 0 / 2 |" in summary
+    # Failed runs count as done: resuming runs nothing.
+    again = run_sweep(sweep.spec_from_args(_cli_args(*argv)), tmp_path, progress=False)
+    assert (again.ran, again.skipped, again.failed) == (0, 4, 2)
+
+
+def test_a_control_period_that_is_no_whole_number_of_steps_is_refused_up_front(
+    tmp_path: Path,
+) -> None:
+    spec = SweepSpec("paper-cooperative", grid=(("control_period", ("0.01", "0.003")),))
+    with pytest.raises(ScenarioError, match="not a whole multiple of the physics step"):
+        run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert not any(tmp_path.iterdir())
+
+
+def _untimed(rows) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in sweep.TIMING_KEYS} for row in rows]
+
+
+def _read_csv(out: Path) -> list[dict[str, str]]:
+    import csv
+
+    with open(out / "results.csv", newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _crash_on_second_run(run: sweep.RunSpec) -> dict:
+    """A run function whose process dies on run 1 (as a crash in native code would)."""
+    if run.index == 1:
+        os._exit(3)
+    return {"status": "finished", "value": run.index}
+
+
+def test_a_dying_worker_fails_only_its_run() -> None:
+    runs = expand(_spec(seeds=3))
+    results = dict(
+        (run.index, payload) for run, payload in sweep._local_pool(runs, _crash_on_second_run, 2)
+    )
+    assert sorted(results) == list(range(6))
+    assert results[1]["status"] == "failed" and "died" in results[1]["error"]
+    assert all(results[i] == {"status": "finished", "value": i} for i in results if i != 1)
+
+
+def _thread_settings(run: sweep.RunSpec) -> dict:
+    return {"status": "finished", **{name: os.environ.get(name) for name in sweep.THREAD_VARIABLES}}
+
+
+def test_local_workers_get_one_numerical_thread_each(monkeypatch) -> None:
+    for name in sweep.THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "7")  # set by the user: kept
+    runs = expand(_spec())
+    results = [payload for _, payload in sweep._local_pool(runs, _thread_settings, 2)]
+    assert all(p["OPENBLAS_NUM_THREADS"] == p["OMP_NUM_THREADS"] == "1" for p in results)
+    assert all(p["MKL_NUM_THREADS"] == "7" for p in results)
+    assert "OPENBLAS_NUM_THREADS" not in os.environ  # this process is left as it was
+
+
+def test_dask_path_gives_the_same_rows_as_the_local_one(tmp_path: Path) -> None:
+    pytest.importorskip("distributed", reason="the Dask path needs the optional `distributed`")
+    from distributed import LocalCluster
+
+    spec = _spec()
+    local = run_sweep(spec, tmp_path / "local", workers=2, progress=False)
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        remote = run_sweep(
+            spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
+        )
+    assert (remote.ran, remote.finished) == (4, 4)
+    assert _untimed(remote.rows) == _untimed(local.rows)
+    local_csv = (tmp_path / "local" / "results.csv").read_bytes()
+    assert (tmp_path / "dask" / "results.csv").read_bytes() == local_csv
+    assert json.loads((tmp_path / "dask" / "sweep.json").read_text())["backend"] == "dask"
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"grid": (("guidance.T_x", ("1",)),)}, "unknown key 'guidance.T_x'"),
+        ({"grid": (("guidance.T_d", ("0.5", "abc")),)}, "guidance.T_d wants a number"),
+        ({"grid": (("guidance.T_d", ("0.5", "-1")),)}, "T_d must be finite and > 0"),
+        ({"grid": (("path.corner_radius", ("1.5", "100")),)}, "path"),
+        ({"grid": (("seed", ("1", "2")),)}, "use --seeds"),
+        ({"jitter": (("person.gains.k9", 0.1),)}, "person.gains.k9"),
+        ({"jitter": (("person.kind", 0.1),)}, "not a number"),
+        ({"jitter": (("guidance.T_d", 3.0),)}, "T_d must be finite and > 0"),
+        ({"seeds": 0}, "seeds must be"),
+        ({"scenario": "no-such"}, "unknown scenario"),
+        ({"overrides": ("duration=-1",)}, "duration"),
+    ],
+)
+def test_bad_sweeps_fail_before_any_run(tmp_path: Path, changes: dict, message: str) -> None:
+    # seeds=8 with jitter REL 3: seed index 2 draws u = -0.37 < -1/3, which makes T_d negative.
+    spec = _spec(**({"seeds": 8} | changes))
+    with pytest.raises(ScenarioError) as caught:
+        run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert message in str(caught.value)
+    assert not (tmp_path / "out").exists()
+
+
+def test_expansion_is_deterministic_and_ids_are_stable() -> None:
+    spec = _spec(grid=(("guidance.T_d", ("0.02", "0.5")), ("person.gains.v_d", ("0.4", "0.8"))))
+    runs = expand(spec)
+    assert runs == expand(spec)
+    assert [(dict(r.point)["guidance.T_d"], dict(r.point)["person.gains.v_d"]) for r in runs] == [
+        (t, v) for t in ("0.02", "0.5") for v in ("0.4", "0.8") for _ in range(2)
+    ]
+    assert len({r.id for r in runs}) == len(runs)
+    # Stable across processes and versions (not Python's hash()): pinned values.
+    assert [sweep.run_seed(0, i) for i in range(3)] == [3757552657, 673228719, 3241444873]
+    assert runs[0].id.startswith("T_d=0.02_v_d=0.4_seed0-")
+    # An argument that changes the run changes its id; one that does not (record) does not.
+    assert expand(_spec(overrides=("duration=4", "plant=unicycle")))[0].id != expand(_spec())[0].id
+    assert expand(_spec(record=True))[0].id == expand(_spec())[0].id
+    # The base seed (--set seed=N) moves every run seed.
+    assert expand(_spec(overrides=(*SHORT, "seed=1")))[0].seed != expand(_spec())[0].seed
+
+
+def test_grid_and_jitter_parsing() -> None:
+    assert sweep.parse_grid("guidance.T_d=0.02, 0.1,0.5") == (
+        "guidance.T_d",
+        ("0.02", "0.1", "0.5"),
+    )
+    assert sweep.parse_grid("path.waypoints=[[0,0],[5,0]],[[0,0],[6,0]]") == (
+        "path.waypoints",
+        ("[[0,0],[5,0]]", "[[0,0],[6,0]]"),
+    )
+    assert sweep.parse_jitter("person.gains.v_d=0.1") == ("person.gains.v_d", 0.1)
+    for bad in ("guidance.T_d", "guidance.T_d=", "=1,2", "guidance.T_d=1,,2"):
+        with pytest.raises(ScenarioError):
+            sweep.parse_grid(bad)
+    for bad in ("k", "k=x", "k=-0.1", "k=nan"):
+        with pytest.raises(ScenarioError):
+            sweep.parse_jitter(bad)
+    args = _cli_args("paper-cooperative", "--grid", "guidance.T_d=0.1,0.2", "--seeds", "3")
+    assert sweep.spec_from_args(args) == SweepSpec(
+        "paper-cooperative", grid=(("guidance.T_d", ("0.1", "0.2")),), seeds=3
+    )
+    assert args.out is None and args.workers is None and args.scheduler is None
