@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Iterator
 from pathlib import Path
 
 import mujoco
@@ -23,18 +22,6 @@ from friwalk_mj.model import (
 from models import SCENE_XML
 
 CONTROL_PERIOD = 0.01  # [s], spec section 1
-
-
-@pytest.fixture
-def mujoco_log() -> Iterator[list[str]]:
-    """Collect MuJoCo's own warning messages (and keep them out of MUJOCO_LOG.TXT)."""
-    messages: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(messages.append)
-    try:
-        yield messages
-    finally:
-        mujoco.set_mju_user_warning(previous)
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import mujoco
 import numpy as np
@@ -19,18 +18,6 @@ from friwalk_mj.plant import BrakeCommand, HandleForces, Plant, Pose
 
 STEPS_PER_PERIOD = 5  # 10 ms control period at the model's 2 ms step
 PUSH = 5.0  # forward force per handle [N]: steady 0.5 m/s, well inside traction and tipping limits
-
-
-@pytest.fixture
-def mujoco_log() -> Iterator[list[str]]:
-    """Collect MuJoCo's own warning messages (and keep them out of MUJOCO_LOG.TXT)."""
-    messages: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(messages.append)
-    try:
-        yield messages
-    finally:
-        mujoco.set_mju_user_warning(previous)
 
 
 @pytest.fixture
