@@ -240,18 +240,34 @@ def _placeholder_geometry() -> _Geometry:
     )
 
 
-def default_blueprint(estimates_plot: bool = False) -> rrb.Blueprint:
-    """The layout a recording opens with: the world beside a column of time series."""
+def default_blueprint(
+    estimates_plot: bool = False, path_xy: np.ndarray | None = None
+) -> rrb.Blueprint:
+    """The layout a recording opens with: the world beside a column of time series.
+
+    With ``path_xy`` the 3D camera starts above and behind the path's centre, looking at it from
+    a distance that shows the whole path (the viewer's own default frames the origin).
+    """
     plots = [rrb.TimeSeriesView(origin=origin, name=name) for origin, name in _PLOTS]
     if estimates_plot:
         plots.append(rrb.TimeSeriesView(origin="estimates", name="Other estimates"))
+    eye = None
+    if path_xy is not None and len(path_xy):
+        lo, hi = path_xy.min(axis=0), path_xy.max(axis=0)
+        centre, extent = 0.5 * (lo + hi), float(max(np.max(hi - lo), 2.0))
+        eye = rrb.EyeControls3D(
+            kind=rrb.Eye3DKind.Orbital,
+            position=[float(centre[0]), float(centre[1]) - 0.7 * extent, 0.6 * extent],
+            look_target=[float(centre[0]), float(centre[1]), 0.0],
+            eye_up=[0.0, 0.0, 1.0],
+        )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="World"),
+            rrb.Spatial3DView(origin="world", name="World", eye_controls=eye),
             rrb.Vertical(*plots),
             column_shares=[3, 2],
         ),
-        collapse_panels=False,
+        collapse_panels=True,
     )
 
 
@@ -324,7 +340,9 @@ class Recorder:
         self._handles = geometry.handles
 
         declared = [_estimate_series(k) for k in dict.fromkeys(estimate_keys)]
-        blueprint = default_blueprint(any(s.entity.startswith("estimates/") for s in declared))
+        blueprint = default_blueprint(
+            any(s.entity.startswith("estimates/") for s in declared), np.asarray(path_xy, float)
+        )
         self._rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         if spawn:
             # rr.spawn searches PATH for the viewer; prefer the one installed beside this Python
