@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from scenarios.beyond import hallway_right_angles, ramp_friction_payload
 from scenarios.paper import paper_cooperative, paper_cooperative_tight, paper_uncooperative
 from scenarios.scenario import PathSpec, Scenario, ScenarioError, to_dict, with_overrides
 
@@ -17,6 +18,8 @@ _REGISTRY: dict[str, Callable[[], Scenario]] = {
     "paper-cooperative": paper_cooperative,
     "paper-cooperative-tight": paper_cooperative_tight,
     "paper-uncooperative": paper_uncooperative,
+    "hallway-right-angles": hallway_right_angles,
+    "ramp-friction-payload": ramp_friction_payload,
 }
 
 

@@ -1,8 +1,8 @@
 """The paper's three experiments (spec section 7), on a path of our choosing.
 
 The paper gives no path shape. Ours starts at (0, 0) along +x, turns 45 degrees left, then 45
-degrees right (corner radius 1.5 m): 15.8 m, about 26 s at the person's 0.6 m/s. The walker starts
-at (1, 1), at rest, heading +y: perpendicular to the path and pointing away from it.
+degrees right (corner radius 1.5 m): 16.5 m, 27 s at the person's 0.6 m/s without brakes. The
+walker starts at (1, 1), at rest, heading +y: perpendicular to the path, pointing away from it.
 """
 
 from __future__ import annotations

@@ -136,3 +136,12 @@ def test_mujoco_guidance_on_encoders_only_keeps_V_below_Td() -> None:
     assert m["max_V_after_transient"] <= scenario.guidance.T_d
     # It really ran on estimates: they differ from the truth by the sensor noise, not zero.
     assert 0.0 < m["human_torque_rmse_Nm"] < 0.1
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_every_scenario_completes_within_the_tunnel_in_mujoco(name: str) -> None:
+    """Full runs, guided on encoder estimates: a registered scenario is a walk the guidance holds."""
+    m = simulate(scenarios.get(name)).metrics
+    assert m["completed"], name
+    assert m["max_abs_lateral_error_m"] <= 2.0
+    assert m["fraction_V_below_Td"] >= 0.99

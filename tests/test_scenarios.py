@@ -20,8 +20,8 @@ def test_registry_has_the_paper_experiments() -> None:
     assert scenarios.get("paper-cooperative-tight").guidance.T_d == 0.02
 
 
-@pytest.mark.parametrize("name", scenarios.names())
-def test_every_scenario_starts_as_the_paper_says(name: str) -> None:
+@pytest.mark.parametrize("name", [n for n in scenarios.names() if n.startswith("paper-")])
+def test_every_paper_scenario_starts_as_the_paper_says(name: str) -> None:
     scenario = scenarios.get(name)
     path = scenario.path.build()
     assert path.point(0.0) == pytest.approx((0.0, 0.0))
@@ -71,6 +71,15 @@ def test_overrides_parse_by_field_type() -> None:
 def test_bad_overrides_say_what_is_allowed(override: str, message: str) -> None:
     with pytest.raises(ScenarioError, match=message.replace("(", r"\(").replace("[", r"\[")):
         with_overrides(scenarios.get("paper-cooperative"), [override])
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_every_scenario_is_named_as_registered_and_valid(name: str) -> None:
+    from friwalk_mj.loop import check_scenario
+
+    scenario = scenarios.get(name)
+    assert scenario.name == name and scenario.description
+    check_scenario(scenario)
 
 
 def test_unknown_scenario_lists_names() -> None:

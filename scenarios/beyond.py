@@ -1,0 +1,37 @@
+"""Scenarios beyond the paper: other paths, brakes and walkers, in the same registry.
+
+Generic tests run every registered scenario on both plants, so each of these is tested too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from friwalk_mj.model import WalkerVariation
+from scenarios.paper import paper_cooperative
+from scenarios.scenario import PathSpec, Scenario
+
+
+def hallway_right_angles() -> Scenario:
+    """Two right-angle corners of a hallway (1 m radius), the walker starting on the path."""
+    return dataclasses.replace(
+        paper_cooperative(),
+        name="hallway-right-angles",
+        description="Cooperative person through two 90 degree hallway corners, T_d = 0.5",
+        path=PathSpec(((0.0, 0.0), (8.0, 0.0), (8.0, 6.0), (2.0, 6.0)), corner_radius=1.0),
+        initial_pose=(0.0, -0.3, 0.0),
+    )
+
+
+def ramp_friction_payload() -> Scenario:
+    """Downhill (0.03 rad), 5 kg in the basket, friction brakes of 1.5 N m, stop-and-release."""
+    base = paper_cooperative()
+    return dataclasses.replace(
+        base,
+        name="ramp-friction-payload",
+        description="Paper path downhill with 5 kg in the basket, friction brakes, stop-and-release",
+        brake="friction",
+        brake_torque_max=1.5,
+        walker=WalkerVariation(payload_mass=5.0, slope=0.03),
+        guidance=dataclasses.replace(base.guidance, policy="stop_and_release"),
+    )
