@@ -64,6 +64,10 @@ class GuidanceParams:
             [rad/s]; default one encoder count per control period.
         v_dot_time_constant: low-pass time constant of the v' fed to omega_d' [s]. Raw v' reacts
             within one tick to the brakes themselves and makes the loop chatter (spec 4).
+        thrust_time_constant: low-pass time constant of the human torque difference
+            tau_r^h - tau_l^h that enters u~ [s]; 0 (the paper's) uses each tick's estimate as it
+            is. A few hundredths of a second smooth the brake levels that the estimate's noise
+            makes buzz, at the cost of that much lag in following the person's push.
     """
 
     T_d: float = 0.5
@@ -74,6 +78,7 @@ class GuidanceParams:
     release_time: float = 2.0
     speed_resolution: float = ENCODER_SPEED_RESOLUTION
     v_dot_time_constant: float = 0.3
+    thrust_time_constant: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.T_d) and self.T_d > 0.0):
@@ -82,7 +87,13 @@ class GuidanceParams:
             raise InvalidParameter(f"gamma must lie in [0, 1], got {self.gamma!r}")
         if self.policy not in POLICIES:
             raise InvalidParameter(f"policy must be one of {POLICIES}, got {self.policy!r}")
-        for name in ("hold_time", "release_time", "speed_resolution", "v_dot_time_constant"):
+        for name in (
+            "hold_time",
+            "release_time",
+            "speed_resolution",
+            "v_dot_time_constant",
+            "thrust_time_constant",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise InvalidParameter(f"{name} must be finite and >= 0, got {value!r}")
@@ -97,6 +108,7 @@ class GuidanceState(NamedTuple):
     v_dot: float
     hold_until: float = -math.inf
     release_until: float = -math.inf
+    thrust_difference: float | None = None
 
 
 class GuidanceInputs(NamedTuple):
@@ -211,7 +223,11 @@ def guidance_step(
         walker,
     )
     b_max = walker.b_max
-    difference = law.u_n - inputs.tau_h_right + inputs.tau_h_left + walker.b_w * (w_r - w_l)
+    thrust = inputs.tau_h_right - inputs.tau_h_left
+    if params.thrust_time_constant > 0.0 and state.thrust_difference is not None:
+        beta = dt / (params.thrust_time_constant + dt)
+        thrust = state.thrust_difference + beta * (thrust - state.thrust_difference)
+    difference = law.u_n - thrust + walker.b_w * (w_r - w_l)
     V = 0.5 * (law.l * law.l + law.theta_tilde * law.theta_tilde)
     f = rocb_factor(law.l, law.theta_tilde, params.T_d)
     if brake is None or (brake.kind == "viscous" and brake.b_max == b_max):
@@ -270,5 +286,6 @@ def guidance_step(
         v_dot=v_dot,
         hold_until=hold_until,
         release_until=release_until,
+        thrust_difference=thrust,
     )
     return new_state, output
