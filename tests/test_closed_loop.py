@@ -152,7 +152,9 @@ def test_a_thrust_low_pass_calms_the_brakes_without_losing_the_path() -> None:
     (a lag well under the person's ~1 s push changes) removes most of it, tracking unchanged."""
     base = scenarios.get("paper-cooperative")
     raw = simulate(base).metrics
-    smooth = simulate(scenarios.with_overrides(base, ["guidance.thrust_time_constant=0.05"])).metrics
+    smooth = simulate(
+        scenarios.with_overrides(base, ["guidance.thrust_time_constant=0.05"])
+    ).metrics
     assert smooth["brake_level_variation_per_s"] < 0.5 * raw["brake_level_variation_per_s"]
     assert smooth["completed"] and smooth["fraction_V_below_Td"] == 1.0
     after = "mean_abs_lateral_error_after_transient_m"
