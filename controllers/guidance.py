@@ -124,7 +124,8 @@ class GuidanceState(NamedTuple):
 class GuidanceInputs(NamedTuple):
     """What the walker measures or estimates at one tick.
 
-    x, y [m], theta [rad]: localisation; wheel speeds [rad/s]; human wheel torques [N m].
+    x, y [m], theta [rad]: localisation; wheel speeds [rad/s]; the thrust on the wheels
+    (``tau_h``: the person's torques, plus gravity's on a slope) [N m].
     """
 
     x: float
@@ -269,7 +270,13 @@ class PaperController:
     """The paper's guidance (eq. 7, ROCB, OCB with best effort) as a controller (``paper``).
 
     ``context.params`` is its :class:`GuidanceParams`. The virtual target starts at the
-    projection of the first observed pose. Diagnostics per tick: the target before the tick
+    projection of the first observed pose. The thrust it works against is everything but the
+    brakes and the rolling resistance, the person's torques plus gravity's on a slope
+    (``Observation.tau_h + tau_g``; docs/method.md, section 7). While the observation says the
+    wheels slip, both brakes are released (levels 0, no hold) after the tick is computed as
+    usual (so the target and the v' filter go on): a brake on a skidding wheel only makes it
+    skid more, and braking the other wheel alone would turn the walker the wrong way; the
+    guidance takes over again at the first tick without slip. Diagnostics per tick: the target before the tick
     (``target_s`` [m]) and the errors there (``target_l`` [m], ``target_theta_tilde`` [rad],
     ``V_target``), the law's Lyapunov function ``V_d`` and torque difference ``u_n_d`` [N m], the
     required brake difference before ROCB ``brake_difference`` [N m], the ROCB factor ``f`` and
@@ -295,15 +302,16 @@ class PaperController:
             self.state = initial_state(self.context.path, obs.x, obs.y)
         previous = self.state
         inputs = GuidanceInputs(
-            obs.x, obs.y, obs.theta,
-            obs.wheel_speed_left, obs.wheel_speed_right, obs.tau_h_left, obs.tau_h_right,
+            obs.x, obs.y, obs.theta, obs.wheel_speed_left, obs.wheel_speed_right,
+            obs.tau_h_left + obs.tau_g_left, obs.tau_h_right + obs.tau_g_right,
         )  # fmt: skip
         self.state, out = guidance_step(self.params, self.context, previous, inputs)
         law = out.law
+        released = obs.slip
         return BrakeAction(
-            out.level_left,
-            out.level_right,
-            out.hold,
+            0.0 if released else out.level_left,
+            0.0 if released else out.level_right,
+            out.hold and not released,
             {
                 "target_s": previous.s,
                 "target_l": law.l,

@@ -45,7 +45,11 @@ class Observation(NamedTuple):
     human wheel torques; v [m/s], omega [rad/s]: the body velocities of those wheel speeds;
     s [m], l [m], theta_tilde [rad]: the Frenet errors of the pose against the closest path
     point (l > 0 left of the path), curvature [1/m]: the path's curvature there;
-    path_length [m]: the path's length (s runs from 0 to it).
+    path_length [m]: the path's length (s runs from 0 to it);
+    tau_g_left/right [N m]: the wheel torques of gravity on a slope, as the estimator sees them
+    (zero for an estimator that assumes a level floor): the thrust the brakes work against is
+    tau_h + tau_g; slip: the estimator finds the wheels slipping on the floor (a brake then
+    skids the wheel instead of steering the walker).
     """
 
     t: float
@@ -63,6 +67,9 @@ class Observation(NamedTuple):
     theta_tilde: float
     curvature: float
     path_length: float
+    tau_g_left: float = 0.0
+    tau_g_right: float = 0.0
+    slip: bool = False
 
 
 class BrakeAction(NamedTuple):

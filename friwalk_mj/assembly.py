@@ -113,7 +113,7 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
     return ClosedLoop(
         plant=plant,
         person=person,
-        sensors=Sensors(sensors, sensor_rng, dt),
+        sensors=Sensors(sensors, sensor_rng, dt, scenario.walker.gravity),
         faults=FaultInjector(scenario.faults, fault_rng, sensors.encoder_resolution),
         onboard=onboard,
         path=path,

@@ -290,6 +290,14 @@ class MujocoPlant:
             tuple(float(v) for v in m.site_pos[s] - com) for s in self._handle_sites
         )
         self._warnings = d.warning.number
+        # Rear wheel centres in the chassis frame [m] and their radius, for the contact slip.
+        self._wheel_centres = tuple(
+            tuple(float(v) for v in m.body_pos[m.jnt_bodyid[m.dof_jntid[dof]]])
+            for dof in self._wheels.dofs
+        )
+        if any(m.body_parentid[m.jnt_bodyid[m.dof_jntid[dof]]] != self._chassis
+               for dof in self._wheels.dofs):  # fmt: skip
+            raise InvalidParameter("the rear wheels must be children of the chassis body")
 
         self._home_quat = np.zeros(4)
         self._quat = np.zeros(4)
@@ -476,12 +484,34 @@ class MujocoPlant:
         )
         theta = math.atan2(r10, r00)
         c, s = math.cos(theta), math.sin(theta)
-        v_x, v_y, _, w_x, w_y, w_z = (float(q) for q in self._root_qvel)
+        v_x, v_y, v_z, w_x, w_y, w_z = (float(q) for q in self._root_qvel)
         omega = r20 * w_x + r21 * w_y + r22 * w_z
         wheels = self._wheels
         w_l, w_r = float(wheels.qvel[0][0]), float(wheels.qvel[1][0])
         tau_b = self._actuation.torques(w_l, w_r)
         levels = self._driver.levels
+        # Contact slip of each rear wheel, in the chassis frame: the hub's velocity
+        # v_b + w_b x p plus the wheel's (w_b + alpha' e_y) x (-r n), n = world z in the chassis
+        # frame (the floor's normal), minus its normal part.
+        n_x, n_y, n_z = r20, r21, r22
+        r01, r11 = 2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz)
+        r02, r12 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx)
+        b_x = r00 * v_x + r10 * v_y + r20 * v_z
+        b_y = r01 * v_x + r11 * v_y + r21 * v_z
+        b_z = r02 * v_x + r12 * v_y + r22 * v_z
+        rad = self._params.r
+        slips = []
+        for (p_x, p_y, p_z), spin in zip(self._wheel_centres, (w_l, w_r), strict=True):
+            h_x = b_x + w_y * p_z - w_z * p_y
+            h_y = b_y + w_z * p_x - w_x * p_z
+            h_z = b_z + w_x * p_y - w_y * p_x
+            o_x, o_y, o_z = w_x, w_y + spin, w_z
+            c_x = h_x - rad * (o_y * n_z - o_z * n_y)
+            c_y = h_y - rad * (o_z * n_x - o_x * n_z)
+            c_z = h_z - rad * (o_x * n_y - o_y * n_x)
+            normal = c_x * n_x + c_y * n_y + c_z * n_z
+            t_x, t_y, t_z = c_x - normal * n_x, c_y - normal * n_y, c_z - normal * n_z
+            slips.append(math.sqrt(t_x * t_x + t_y * t_y + t_z * t_z))
         return GroundTruth(
             t=float(d.time),
             pose=Pose(x, y, theta),
@@ -498,4 +528,6 @@ class MujocoPlant:
             brake_level_left=levels[0],
             brake_level_right=levels[1],
             lateral_slip=-s * v_x + c * v_y,
+            slip_left=slips[0],
+            slip_right=slips[1],
         )

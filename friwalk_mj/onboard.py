@@ -118,6 +118,7 @@ class Onboard:
         return Observation(
             t, x, y, theta, w_l, w_r, est.tau_h_left, est.tau_h_right, v, omega,
             s, l, theta_tilde, path.curvature(s), path.length,
+            est.tau_g_left, est.tau_g_right, est.slip,
         )  # fmt: skip
 
     def step(

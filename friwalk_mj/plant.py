@@ -82,6 +82,9 @@ class GroundTruth(NamedTuple):
             actuator lag, at the end of the last physics step (what the brake drivers report).
         lateral_slip: sideways speed of the axle mid-point in the body frame [m/s]
             (zero by construction in the ideal plant).
+        slip_left, slip_right: speed of each rear wheel's contact point over the floor, the
+            wheel's material point under its hub [m/s] (tangential; zero for a wheel that
+            rolls without slipping, so always zero in the ideal plant).
     """
 
     t: float
@@ -99,6 +102,8 @@ class GroundTruth(NamedTuple):
     brake_level_left: float = 0.0
     brake_level_right: float = 0.0
     lateral_slip: float = 0.0
+    slip_left: float = 0.0
+    slip_right: float = 0.0
 
 
 @runtime_checkable

@@ -101,6 +101,23 @@ class TickRecord(NamedTuple):
     """1 while the guidance is not in control (released by the monitor)."""
     pose_rejected: float
     """1 when this tick's localisation fix was rejected (dead reckoning)."""
+    slip_left: float = 0.0
+    """Speed of the left rear wheel's contact point over the floor [m/s] (truth; 0 when it
+    rolls without slipping, always in the ideal plant)."""
+    slip_right: float = 0.0
+    """Speed of the right rear wheel's contact point over the floor [m/s] (truth)."""
+    est_tau_g_left: float = 0.0
+    """The estimator's gravity torque on the left wheel [N m] (0: a level floor assumed)."""
+    est_tau_g_right: float = 0.0
+    """The estimator's gravity torque on the right wheel [N m]."""
+    est_slip: float = 0.0
+    """1 while the estimator finds the wheels slipping."""
+    est_payload_mass: float = 0.0
+    """The payload mass the estimator's model carries [kg]."""
+    est_payload_x: float = 0.0
+    """That payload's position ahead of the rear axle [m]."""
+    est_slope: float = 0.0
+    """The floor inclination the estimator finds, whatever its direction [rad]."""
 
 
 SERIES_KEYS: tuple[str, ...] = TickRecord._fields

@@ -11,21 +11,32 @@ deterministic for a seed. Noise models (docs/method.md, section 7):
   variance q^2/12 + n^2/3 (the figures the estimators use). With the paper's figures,
   q = n = 0.01 deg, the rounding is dithered: even a wheel turning slower than one count per
   period produces counts whose running mean follows the true angle.
-- Accelerometer (forward axis, at the rear-axle mid-point): the forward specific force is the
-  finite difference of the true forward speed over the last period, (v_k - v_{k-1}) / dt, i.e. the
-  mean forward acceleration over the period (on a level floor gravity has no forward component;
-  the centripetal term omega * lateral_slip is neglected), plus white Gaussian noise of standard
-  deviation ``imu_accel_noise`` per reading, plus a constant turn-on bias. The first reading
-  has no previous speed and reports zero acceleration (plus noise and bias).
+- Accelerometer (forward and leftward axes, at the rear-axle mid-point, in the frame of the
+  floor the walker stands on): the specific force f = a - g, the point's acceleration minus
+  gravity, each axis the mean over the last period: with u = (v, lateral_slip) the point's
+  velocity in the body frame, a_x = u_x' - omega u_y and a_y = u_y' + omega u_x, so
+  f_x = (v_k - v_{k-1}) / dt - mean(omega u_y) - mean(g_x) and
+  f_y = (u_y,k - u_y,{k-1}) / dt + mean(omega v) - mean(g_y), the means by the trapezoid over
+  the period's two ends, and (g_x, g_y) the floor-plane gravity (``gravity``, world) turned
+  into the body frame at the heading theta, g_x = g_X cos theta + g_Y sin theta,
+  g_y = -g_X sin theta + g_Y cos theta: on a slope the accelerometer reads its gravity
+  component (at rest, facing downhill, f_x = -g sin(slope)). Plus white Gaussian noise of
+  standard deviation ``imu_accel_noise`` per reading and axis, plus a constant turn-on bias per
+  axis. The first reading has no previous state and reports gravity alone (plus noise and
+  bias). The chassis' pitch on its soft contacts (a few milliradians in MuJoCo) is not in the
+  model: both plants produce this same measurement from their truth.
 - Gyroscope (yaw axis): true yaw rate plus white Gaussian noise of standard deviation
   ``imu_gyro_noise`` per reading plus a constant turn-on bias.
 - Turn-on biases: drawn once per ``Sensors`` instance, b ~ N(0, bias^2) with the ``*_bias``
-  figures as standard deviations, and held for the whole run (``accel_bias``, ``gyro_bias``).
+  figures as standard deviations, and held for the whole run (``accel_bias``, ``gyro_bias``;
+  ``accel_bias_y`` from the leftward axis' generator).
 - Pose: true x, y, theta plus white Gaussian noise (``pose_noise_xy`` on each of x and y,
   ``pose_noise_theta`` on theta; theta is wrapped to (-pi, pi]).
 
-Draw order per read (part of the seeded contract): encoder left, encoder right, accelerometer,
-gyroscope, x, y, theta. Zero noise figures draw nothing.
+Draw order per read (part of the seeded contract): encoder left, encoder right, accelerometer
+(forward), gyroscope, x, y, theta. The leftward accelerometer axis (its bias, then one draw per
+read) draws from a generator spawned from the sensors' one, so that it leaves their stream as
+it was. Zero noise figures draw nothing.
 """
 
 from __future__ import annotations
@@ -40,6 +51,13 @@ from friwalk_mj.controllers.angles import wrap_angle
 from friwalk_mj.controllers.estimation import EstimatorInput, EstimatorParams
 from friwalk_mj.controllers.validation import each, non_negative, positive
 from friwalk_mj.plant import GroundTruth
+from friwalk_mj.walker_spec import GRAVITY
+
+# The smallest IMU noise figures the estimators assume (a perfect simulated IMU is still read
+# by a real one): the resolution of a 16-bit MEMS accelerometer at +-2 g [m/s^2] and gyroscope
+# at +-250 deg/s [rad/s].
+MIN_ACCEL_NOISE = 6e-4
+MIN_GYRO_NOISE = 1.3e-4
 
 
 @dataclass(frozen=True)
@@ -94,7 +112,10 @@ class SensorParams:
     def estimator_params(self) -> EstimatorParams:
         """The figures the estimators derive their noise models from (SI units)."""
         return EstimatorParams(
-            encoder_resolution=self.encoder_resolution, encoder_noise=self.encoder_noise
+            encoder_resolution=self.encoder_resolution,
+            encoder_noise=self.encoder_noise,
+            accel_noise=max(self.imu_accel_noise, MIN_ACCEL_NOISE),
+            gyro_noise=max(self.imu_gyro_noise, MIN_GYRO_NOISE),
         )
 
 
@@ -104,7 +125,8 @@ class Measurement(NamedTuple):
     encoder_counts_left, encoder_counts_right: integer counts (angle = counts * q) [-];
     accel_x: forward specific force [m/s^2]; gyro_z: yaw rate [rad/s];
     x, y [m], theta [rad]: localisation; brake_level_left, brake_level_right: the brake
-    drivers' feedback, the levels the brakes have reached at the end of the period.
+    drivers' feedback, the levels the brakes have reached at the end of the period;
+    accel_y: leftward specific force [m/s^2].
     """
 
     t: float
@@ -117,25 +139,61 @@ class Measurement(NamedTuple):
     theta: float
     brake_level_left: float = 0.0
     brake_level_right: float = 0.0
+    accel_y: float = 0.0
 
 
 class Sensors:
-    """The walker's sensors, read once per control period ``dt`` [s] (see the module docstring)."""
+    """The walker's sensors, read once per control period ``dt`` [s] (see the module docstring).
 
-    def __init__(self, params: SensorParams, rng: np.random.Generator, dt: float) -> None:
+    ``gravity``: the world gravity vector [m/s^2] (``WalkerSpec.gravity``: tilted on a slope);
+    its floor-plane part is what the accelerometer reads of it.
+    """
+
+    def __init__(
+        self,
+        params: SensorParams,
+        rng: np.random.Generator,
+        dt: float,
+        gravity: tuple[float, float, float] = (0.0, 0.0, -GRAVITY),
+    ) -> None:
         positive("sensors", "dt", dt)
         self.params = params
         self.dt = dt
         self._rng = rng
         self._q = params.encoder_resolution
         self._n = params.encoder_noise
+        self._gravity = (float(gravity[0]), float(gravity[1]))
         self.accel_bias = (
             float(rng.normal(0.0, params.imu_accel_bias)) if params.imu_accel_bias else 0.0
         )
         self.gyro_bias = (
             float(rng.normal(0.0, params.imu_gyro_bias)) if params.imu_gyro_bias else 0.0
         )
-        self._v_prev: float | None = None
+        # The leftward axis draws from a generator of its own, spawned from this one (which
+        # leaves this one's stream as it was): the readings of the other sensors do not move
+        # when an axis is added.
+        self._rng_y = rng.spawn(1)[0]
+        self.accel_bias_y = (
+            float(self._rng_y.normal(0.0, params.imu_accel_bias)) if params.imu_accel_bias else 0.0
+        )
+        self._previous: tuple[float, float, float, float, float, float] | None = None
+
+    def _specific_force(self, truth: GroundTruth) -> tuple[float, float]:
+        """(f_x, f_y) [m/s^2] over the period that ends at ``truth`` (module docstring), noise
+        and bias aside."""
+        g_X, g_Y = self._gravity
+        theta = truth.pose.theta
+        c, s = math.cos(theta), math.sin(theta)
+        g_x, g_y = g_X * c + g_Y * s, -g_X * s + g_Y * c
+        v, u, omega = truth.v, truth.lateral_slip, truth.omega
+        now = (v, u, omega, g_x, g_y, theta)
+        before = self._previous if self._previous is not None else now
+        self._previous = now
+        v0, u0, omega0, g_x0, g_y0, _ = before
+        dt = self.dt
+        f_x = (v - v0) / dt - 0.5 * (omega * u + omega0 * u0) - 0.5 * (g_x + g_x0)
+        f_y = (u - u0) / dt + 0.5 * (omega * v + omega0 * v0) - 0.5 * (g_y + g_y0)
+        return f_x, f_y
 
     def _counts(self, angle: float) -> int:
         if self._n > 0.0:
@@ -148,9 +206,8 @@ class Sensors:
         counts_l = self._counts(truth.wheel_angle_left)
         counts_r = self._counts(truth.wheel_angle_right)
 
-        v_prev = truth.v if self._v_prev is None else self._v_prev
-        self._v_prev = truth.v
-        accel = (truth.v - v_prev) / self.dt + self.accel_bias
+        f_x, f_y = self._specific_force(truth)
+        accel = f_x + self.accel_bias
         if p.imu_accel_noise:
             accel += rng.normal(0.0, p.imu_accel_noise)
         gyro = truth.omega + self.gyro_bias
@@ -165,6 +222,9 @@ class Sensors:
         if p.pose_noise_theta:
             theta += rng.normal(0.0, p.pose_noise_theta)
             theta = wrap_angle(theta)
+        accel_y = f_y + self.accel_bias_y
+        if p.imu_accel_noise:
+            accel_y += self._rng_y.normal(0.0, p.imu_accel_noise)
         return Measurement(
             truth.t,
             counts_l,
@@ -176,6 +236,7 @@ class Sensors:
             theta,
             truth.brake_level_left,
             truth.brake_level_right,
+            float(accel_y),
         )
 
 
@@ -187,7 +248,7 @@ def estimator_input(
 ) -> EstimatorInput:
     """The estimators' input for one tick: this tick's encoder counts, the brake levels held
     over the period that just ended (default: the drivers' feedback), whether the holding brake
-    was on over it, and ``truth`` for the oracle."""
+    was on over it, ``truth`` for the oracle, and the IMU's readings."""
     if levels is None:
         levels = (measurement.brake_level_left, measurement.brake_level_right)
     return EstimatorInput(
@@ -197,4 +258,7 @@ def estimator_input(
         levels[1],
         hold,
         truth,
+        measurement.accel_x,
+        measurement.accel_y,
+        measurement.gyro_z,
     )

@@ -121,7 +121,9 @@ class Scenario:
         walker: the walker's MJCF, payload, floor friction and slope.
         estimator: where the guidance gets wheel speeds and human torques: ``coupled`` (one
             Kalman filter over both wheels with the full wheel-coordinate model), ``paper`` (the
-            paper's per-wheel filters), or ``oracle`` (the plant's true values, for comparison).
+            paper's per-wheel filters), ``oracle`` (the plant's true values, for comparison),
+            or ``adaptive`` (an extended Kalman filter that also estimates the payload, takes
+            the slope from the IMU and detects wheel slip).
         sensors: encoder, IMU and localisation figures; localisation is truth plus their noise.
         faults: injected sensor, brake and push faults (none by default).
         monitor: thresholds of the on-board fault checks.
@@ -146,7 +148,7 @@ class Scenario:
     plant: Literal["mujoco", "unicycle"] = "mujoco"
     brake: BrakeSpec = field(default_factory=BrakeSpec)
     walker: WalkerSpec = field(default_factory=WalkerSpec)
-    estimator: Literal["coupled", "paper", "oracle"] = "coupled"
+    estimator: Literal["coupled", "paper", "oracle", "adaptive"] = "coupled"
     sensors: SensorParams = field(default_factory=SensorParams)
     faults: FaultParams = field(default_factory=FaultParams)
     monitor: MonitorParams = field(default_factory=MonitorParams)

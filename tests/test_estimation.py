@@ -26,6 +26,7 @@ from scipy.stats import chi2
 from friwalk_mj.controllers.brakes import ViscousBrake
 from friwalk_mj.controllers.estimation import (
     ESTIMATOR_KINDS,
+    Estimate,
     Estimator,
     EstimatorInput,
     EstimatorParams,
@@ -208,8 +209,8 @@ def outside_steps(t: np.ndarray, window: float) -> np.ndarray:
 
 def test_make_estimator_lists_the_kinds() -> None:
     brake = ViscousBrake(b_max=_walker().b_max)
-    assert ESTIMATOR_KINDS == ("coupled", "paper", "oracle")
-    with pytest.raises(InvalidParameter, match="coupled, paper, oracle"):
+    assert ESTIMATOR_KINDS == ("coupled", "paper", "oracle", "adaptive")
+    with pytest.raises(InvalidParameter, match="coupled, paper, oracle, adaptive"):
         make_estimator("kalman", _walker(), DT, ESTIMATOR_PARAMS, brake)
     for kind in ESTIMATOR_KINDS:
         assert make_estimator(kind, _walker(), DT, ESTIMATOR_PARAMS, brake).kind == kind
@@ -231,7 +232,8 @@ def test_noise_figures_are_derived_from_the_sensors() -> None:
 def test_oracle_passes_truth_through() -> None:
     oracle = _estimator("oracle", _walker())
     e = oracle.step(EstimatorInput(0, 0, truth=TruthSample(1.0, 2.0, 0.3, -0.4)))
-    assert tuple(e) == (1.0, 2.0, 0.3, -0.4)
+    assert tuple(e[:4]) == (1.0, 2.0, 0.3, -0.4)
+    assert e[4:] == Estimate(0.0, 0.0, 0.0, 0.0)[4:]  # a level floor, no slip, no payload
     with pytest.raises(InvalidParameter, match="truth"):
         oracle.step(EstimatorInput(0, 0))
 

@@ -209,8 +209,8 @@ def test_brake_feedback_is_read_from_the_truth() -> None:
 
 
 def test_estimator_input_carries_the_brake_feedback_and_the_hold() -> None:
-    m = Measurement(0.5, 12, -3, 0.1, 0.02, 1.0, 2.0, 0.3, 0.25, 1.0)
+    m = Measurement(0.5, 12, -3, 0.1, 0.02, 1.0, 2.0, 0.3, 0.25, 1.0, -0.4)
     inp = estimator_input(m, True, truth="t")
-    assert inp == EstimatorInput(12, -3, 0.25, 1.0, True, "t")
+    assert inp == EstimatorInput(12, -3, 0.25, 1.0, True, "t", 0.1, -0.4, 0.02)
     released = estimator_input(m, False)
-    assert released == EstimatorInput(12, -3, 0.25, 1.0, False, None)
+    assert released == EstimatorInput(12, -3, 0.25, 1.0, False, None, 0.1, -0.4, 0.02)

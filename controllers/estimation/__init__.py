@@ -8,7 +8,10 @@ The estimators share one interface (:class:`Estimator`) and are made by kind
 - ``paper`` (:mod:`.paper`): the paper's approach done with a proper filter, per wheel;
 - ``coupled`` (:mod:`.coupled`): one filter over both wheels with the exact wheel-coordinate
   model and the brake torque as a known input;
-- ``oracle`` (:mod:`.oracle`): the plant's true values passed through, for comparison.
+- ``oracle`` (:mod:`.oracle`): the plant's true values passed through, for comparison;
+- ``adaptive`` (:mod:`.adaptive`): an extended Kalman filter that also estimates the payload
+  (mass and position), with the slope from the accelerometer as a known gravity input and a
+  slip test of the encoders against the gyroscope and the accelerometer.
 
 Timing convention (what :class:`EstimatorInput` carries at control tick k, time t_k): the
 encoder counts taken at t_k and the brake command (levels, hold) that was *held over the period
@@ -51,6 +54,7 @@ follow the encoders. After the release the filters start again from rest.
 from __future__ import annotations
 
 from friwalk_mj.controllers.brakes import BrakeModel
+from friwalk_mj.controllers.estimation.adaptive import AdaptiveEstimator, AdaptiveParams
 from friwalk_mj.controllers.estimation.base import (
     Estimate,
     Estimator,
@@ -69,6 +73,8 @@ from friwalk_mj.controllers.walker import WalkerParams
 __all__ = [
     "ESTIMATORS",
     "ESTIMATOR_KINDS",
+    "AdaptiveEstimator",
+    "AdaptiveParams",
     "CoupledEstimator",
     "Estimate",
     "Estimator",
@@ -82,7 +88,7 @@ __all__ = [
 ]
 
 ESTIMATORS: dict[str, type[EstimatorBase]] = {
-    cls.kind: cls for cls in (CoupledEstimator, PaperEstimator, OracleEstimator)
+    cls.kind: cls for cls in (CoupledEstimator, PaperEstimator, OracleEstimator, AdaptiveEstimator)
 }
 """The estimators by ``kind`` (the scenario's ``estimator``); ``coupled`` is the default."""
 ESTIMATOR_KINDS: tuple[str, ...] = tuple(ESTIMATORS)

@@ -28,6 +28,9 @@ class EstimatorInput(NamedTuple):
     level_left, level_right, hold: the brake command held over the period that just ended.
     truth: anything with ``wheel_speed_left/right`` and ``tau_h_left/right`` (a ``TruthSample``
         or a ``GroundTruth``); read by ``oracle`` only.
+    accel_x, accel_y: the accelerometer's forward and leftward specific force, the mean over
+        the period that just ended [m/s^2] (NaN: no accelerometer); gyro_z: the gyroscope's
+        yaw rate at t_k [rad/s] (NaN: no gyroscope). Read by ``adaptive`` only.
     """
 
     counts_left: int
@@ -36,15 +39,34 @@ class EstimatorInput(NamedTuple):
     level_right: float = 0.0
     hold: bool = False
     truth: Any = None
+    accel_x: float = math.nan
+    accel_y: float = math.nan
+    gyro_z: float = math.nan
 
 
 class Estimate(NamedTuple):
-    """Wheel speeds [rad/s] and human wheel torques [N m]."""
+    """Wheel speeds [rad/s] and human wheel torques [N m], and what the estimator's model
+    assumes of the walker and its floor.
+
+    tau_h_left/right are the person's torques; tau_g_left/right the wheel torques of gravity on
+    a slope (docs/method.md, section 7), which the guidance adds to the person's to get the
+    thrust the brakes work against. slip: the wheels are slipping on the floor (the wheel
+    model and its torques are not to be trusted this tick). payload_mass [kg], payload_x [m]:
+    the load the model carries and its position ahead of the axle; slope [rad]: the floor's
+    inclination, whatever its direction. The estimators with a fixed nominal model report no
+    gravity, no slip, no payload and a level floor.
+    """
 
     wheel_speed_left: float
     wheel_speed_right: float
     tau_h_left: float
     tau_h_right: float
+    tau_g_left: float = 0.0
+    tau_g_right: float = 0.0
+    slip: bool = False
+    payload_mass: float = 0.0
+    payload_x: float = 0.0
+    slope: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -56,15 +78,31 @@ class EstimatorParams:
         encoder_noise: half-width n of the uniform encoder noise [rad] (paper: 0.01 deg).
         torque_std: standard deviation s of the person's torque variation per wheel [N m], > 0.
         push_bandwidth: bandwidth f_h of the person's push [Hz], > 0.
+        accel_noise: accelerometer white-noise standard deviation per reading [m/s^2], > 0.
+        gyro_noise: gyroscope white-noise standard deviation per reading [rad/s], > 0.
+            Both IMU figures are the sensors' (``SensorParams``); a perfect IMU is given the
+            smallest figure a real one has rather than zero, so that the slip test's gate
+            stays a gate.
     """
 
     encoder_resolution: float = math.radians(0.01)
     encoder_noise: float = math.radians(0.01)
     torque_std: float = 0.2
     push_bandwidth: float = 1.0
+    accel_noise: float = 0.05
+    gyro_noise: float = 0.005
 
     def __post_init__(self) -> None:
-        each("estimator", positive, self, "encoder_resolution", "torque_std", "push_bandwidth")
+        each(
+            "estimator",
+            positive,
+            self,
+            "encoder_resolution",
+            "torque_std",
+            "push_bandwidth",
+            "accel_noise",
+            "gyro_noise",
+        )
         non_negative("estimator", "encoder_noise", self.encoder_noise)
 
     @property

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.linalg
 
@@ -19,8 +21,12 @@ def steady_state_gain(
     angle variances here are ~1e-8 rad^2, the torque variances ~1e-3 N^2 m^2).
     """
     try:
-        P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
-    except (np.linalg.LinAlgError, ValueError):
+        with warnings.catch_warnings():
+            # A badly scaled system can make the QZ step warn; the iteration below then starts
+            # from Q and settles the fixed point itself.
+            warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
+            P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
+    except (np.linalg.LinAlgError, ValueError, scipy.linalg.LinAlgWarning):
         P = Q.copy()
     P = 0.5 * (P + P.T)
     for _ in range(100000):
