@@ -307,6 +307,7 @@ class AdaptiveEstimator(EstimatorBase):
         R_acc = params.accel_noise**2 + (0.5 * r) ** 2 * float(ones @ density @ ones) * dt / 3.0
         # A jump of the push: a change of push_jump_std per wheel within one period.
         Q_jump = chain_model(dt, design.push_jump_std**2 / dt * M0_inv @ M0_inv.T)[2]
+        Q_jump = self.F @ Q_jump @ self.F.T + Q_jump  # within one of the last two periods
         # A slipping wheel: its speed changes by SLIP_SPEED_STD within the period, a white
         # acceleration of that size (its share of the angle and its correlation with it).
         s2 = SLIP_SPEED_STD**2
@@ -651,9 +652,13 @@ class AdaptiveEstimator(EstimatorBase):
         if self._origin is None:
             self._origin = counts
         z = ((counts[0] - self._origin[0]) * q, (counts[1] - self._origin[1]) * q)
-        if inp.hold:  # locked wheels: at rest, the push unobservable (keep the last estimate)
+        if inp.hold:
+            # The holding brake: an unknown torque holds the wheels (or, a friction brake
+            # beyond its capacity, slows them): the push is unobservable and kept; the speeds
+            # are the encoders' over the period (zero for a locked wheel).
             x = self._x
-            x[0], x[1], x[2], x[3] = z[0], z[1], 0.0, 0.0
+            x[2], x[3] = (z[0] - x[0]) / self.dt, (z[1] - x[1]) / self.dt
+            x[0], x[1] = z
             self._sensitivity = np.zeros((6, 2))
             self._imu_ready = False
             self._settling = self._settle_ticks
@@ -661,7 +666,7 @@ class AdaptiveEstimator(EstimatorBase):
             self._counts, self._v_enc = counts, math.nan
             self._imu.speed = self._imu.gyro = self._imu.accel_x = math.nan
             self.innovation = None
-            return self._estimate(0.0, 0.0, False)
+            return self._estimate(x[2], x[3], False)
         slip = self._slip_test(inp, counts)
         if self._readings < 2:
             # A (re)start: the first reading gives the angles; if the second shows the wheels
