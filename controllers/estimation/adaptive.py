@@ -74,8 +74,8 @@ Four stages per control tick, in this order:
    anyway: the parameter bias Ljung, IEEE Trans. Autom. Control 1979, traces to the gain's
    dependence on the parameter. The filter of the push's acceleration psi has a gain that does
    not depend on the payload, and the prediction-error method is his remedy.)
-4. **Gravity from the IMU**. Without slip, once the filter has settled, the gravity along and
-   across the heading is the walker's own acceleration from the filter's speeds minus the
+4. **Gravity from the IMU**. Without slip (and for the filter's settling time after one), the
+   gravity along and across the heading is the walker's own acceleration from the filter's speeds minus the
    specific force, g_x = (v_k - v_(k-1)) / dt - f_x and g_y = mean(omega v) - f_y (omega from the
    gyro). The slope is fixed to the floor, not to the walker, so both are turned into a
    floor-fixed frame by the heading integrated from the gyro, averaged there over
@@ -479,6 +479,7 @@ class AdaptiveEstimator(EstimatorBase):
         self._readings = 0  # encoder readings since the (re)start, up to 2
         self._settling = self._settle_ticks  # ticks before the payload is updated again
         self._since_jump = self._settle_ticks  # ticks since the push last jumped
+        self._after_slip = 0  # ticks to go before the speeds are the model's again
         self.push_jump = False
         self.normalised_innovation = math.nan
         self._imu = _Imu()
@@ -623,9 +624,9 @@ class AdaptiveEstimator(EstimatorBase):
         heading_before = imu.heading
         if math.isfinite(imu.yaw_rate):
             imu.heading += 0.5 * (yaw_rate + imu.yaw_rate) * dt
+        self._after_slip = self._settle_ticks if slip else max(0, self._after_slip - 1)
         if (
-            not slip
-            and self._settling == 0
+            self._after_slip == 0
             and math.isfinite(inp.accel_x)
             and math.isfinite(inp.accel_y)
             and math.isfinite(imu.speed)
