@@ -1,6 +1,6 @@
 """Performance benchmarks of friwalk-mj: ``python -m friwalk_mj.benchmarks.run_all``.
 
-Five modules, each with ``run(quick: bool = False) -> list[Result]`` that prints its figures as it
+Six modules, each with ``run(quick: bool = False) -> list[Result]`` that prints its figures as it
 goes and returns the figures it is judged by (and some reported without a target):
 
 - ``bench_allocation``: closed-form OCB against ``scipy.optimize.linprog`` (HiGHS).
@@ -8,6 +8,8 @@ goes and returns the figures it is judged by (and some reported without a target
 - ``bench_loop``: closed-loop runs against a bare ``mj_step`` loop of the same model.
 - ``bench_memory``: peak resident memory of 60 s and 600 s recorded runs (fresh subprocesses).
 - ``bench_growth``: cost per simulated second against path length and batch size.
+- ``bench_estimation``: the estimators on a loaded walker, a slope and a slippery floor
+  (accuracy, slip detection; no timing).
 
 Timing rules (the machine is small and noisy): warm up first, interleave the things compared in
 one process so that a ratio is measured side by side, repeat, and report medians.

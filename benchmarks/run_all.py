@@ -1,4 +1,4 @@
-"""Run all five benchmarks, print one table, exit 1 when any target is missed.
+"""Run all six benchmarks, print one table, exit 1 when any target is missed.
 
     python -m friwalk_mj.benchmarks.run_all [--quick] [--only allocation,tick] [--json results.json]
 
@@ -22,7 +22,7 @@ from typing import Any
 
 from friwalk_mj.benchmarks import Result, format_table
 
-BENCHES: tuple[str, ...] = ("allocation", "tick", "loop", "memory", "growth")
+BENCHES: tuple[str, ...] = ("allocation", "tick", "loop", "memory", "growth", "estimation")
 EXIT_MISSED = 1
 EXIT_USAGE = 2
 
