@@ -65,7 +65,8 @@ Four stages per control tick, in this order:
      position from both: the yaw channel carries what the wheel model lacks (the casters'
      realignment torques on the MuJoCo walker) and, in closed loop, differential braking that
      follows the estimate's own errors; with the mass from it too the nominal walker's
-     human-torque RMSE rose from 0.052 to 0.059 N m (4 seeds of ``paper-cooperative``);
+     human-torque RMSE rose from 0.054 to 0.060 N m (4 seeds of ``paper-cooperative``, with
+     10 kg it fell from 0.092 to 0.086);
    - no update during slip, on an outlier, or within the filter's settling time after either
      or after a (re)start.
    (An extended Kalman filter with m_p and x_p as two more states of the torque model,
