@@ -205,16 +205,15 @@ class AdaptiveParams:
         return float(-ndtri(0.5 * self.slip_false_alarm))
 
 
-def chain_model(dt: float, push_density: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def chain_model(dt: float, push_density: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact discretisation of x = (alpha_l, alpha_r, alpha_l', alpha_r', psi_l, psi_r):
-    alpha' = speed, speed' = psi + a (a a known acceleration held over the period),
+    alpha' = speed, speed' = psi (+ a known acceleration, an input the prediction adds),
     psi' = white with covariance density ``push_density`` (2 x 2).
 
-    Returns (F, G, Q): x_(k+1) = F x_k + G a_k + w_k, cov(w) = Q.
+    Returns (F, Q): x_(k+1) = F x_k (+ input) + w_k, cov(w) = Q.
     """
     I2, Z = np.eye(2), np.zeros((2, 2))
     F = np.block([[I2, dt * I2, 0.5 * dt * dt * I2], [Z, I2, dt * I2], [Z, Z, I2]])
-    G = np.vstack([0.5 * dt * dt * I2, dt * I2, Z])
     W = push_density
     Q = np.block(
         [
@@ -223,7 +222,7 @@ def chain_model(dt: float, push_density: np.ndarray) -> tuple[np.ndarray, np.nda
             [dt**3 / 6.0 * W, dt**2 / 2.0 * W, dt * W],
         ]
     )
-    return F, G, 0.5 * (Q + Q.T)
+    return F, 0.5 * (Q + Q.T)
 
 
 ENCODERS, ENCODERS_IMU, SLIP = "encoders", "encoders+accelerometer", "slip"
@@ -297,7 +296,7 @@ class AdaptiveEstimator(EstimatorBase):
         self._ma0 = w.m_body * w.a
         M0_inv = np.linalg.inv(w.wheel_mass_matrix)
         density = params.torque_rate_density**2 * M0_inv @ M0_inv.T
-        self.F, self.G, self.Q = chain_model(dt, density)
+        self.F, self.Q = chain_model(dt, density)
         r, d, R_enc = w.r, w.d, params.encoder_variance
         # Measurements: the encoder angles, and the accelerometer's forward reading plus
         # gravity, the period's mean acceleration (r/2)(psi_l + psi_r + known), whose variance
@@ -307,7 +306,7 @@ class AdaptiveEstimator(EstimatorBase):
         ones = np.ones(2)
         R_acc = params.accel_noise**2 + (0.5 * r) ** 2 * float(ones @ density @ ones) * dt / 3.0
         # A jump of the push: a change of push_jump_std per wheel within one period.
-        Q_jump = chain_model(dt, design.push_jump_std**2 / dt * M0_inv @ M0_inv.T)[2]
+        Q_jump = chain_model(dt, design.push_jump_std**2 / dt * M0_inv @ M0_inv.T)[1]
         Q_jump = self.F @ Q_jump @ self.F.T + Q_jump  # within one of the last two periods
         # A slipping wheel: its speed changes by SLIP_SPEED_STD within the period, a white
         # acceleration of that size (its share of the angle and its correlation with it).
