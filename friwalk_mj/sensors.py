@@ -183,8 +183,11 @@ class Sensors:
         and bias aside."""
         g_X, g_Y = self._gravity
         theta = truth.pose.theta
-        c, s = math.cos(theta), math.sin(theta)
-        g_x, g_y = g_X * c + g_Y * s, -g_X * s + g_Y * c
+        if g_X or g_Y:
+            c, s = math.cos(theta), math.sin(theta)
+            g_x, g_y = g_X * c + g_Y * s, -g_X * s + g_Y * c
+        else:  # a level floor (the common case: no trigonometry per read)
+            g_x = g_y = 0.0
         v, u, omega = truth.v, truth.lateral_slip, truth.omega
         now = (v, u, omega, g_x, g_y, theta)
         before = self._previous if self._previous is not None else now
