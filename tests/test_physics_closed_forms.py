@@ -490,13 +490,14 @@ def test_yaw_rate_pivoting_on_the_wheel_held_by_the_friction_brake() -> None:
     omega = F r^2 / (b_w d) (0.6 rad/s), the unicycle's prediction (simulated here too).
 
     Tolerance, derived (relative): rolling radius delta_rear / r
-    (alpha_r' = omega d / (r - delta/2)); handle forces re-aimed every step (advance(1)), off by omega h in direction, whose lateral
-    part does work on both handles' lateral speed |x_h| omega: 2 omega h |x_h| / d; losses over
-    the input power F d omega: rear contact creep c (f_l^2 + f_r^2), f_l <= capacity / r,
-    f_r = F, and the sideways slip of the rear contacts (omitted J'q'), at most d omega^2 / b,
-    against the centripetal force m_body omega^2 rho_G (rho_G from the pivot to the CoM).
-    Measured -0.16 %, bound 0.36 %. The held wheel creeps at most R_f C / b_f (its friction
-    row: R_f = (1 - d) / d invweight, b_f = 2 / (d_max timeconst) of solreffriction/solimpfriction).
+    (alpha_r' = omega d / (r - delta/2)); handle forces re-aimed every step (advance(1)), off
+    by omega h in direction, whose lateral part does work on both handles' lateral speed
+    |x_h| omega: 2 omega h |x_h| / d; losses over the input power F d omega: rear contact creep
+    c (f_l^2 + f_r^2), f_l <= capacity / r, f_r = F, and the sideways slip of the rear contacts
+    (omitted J'q'), at most d omega^2 / b, against the centripetal force m_body omega^2 rho_G
+    (rho_G from the pivot to the CoM). Measured -0.16 %, bound 0.36 %. The held wheel creeps at
+    most R_f C / b_f (its friction row: R_f = (1 - d) / d invweight, b_f = 2 / (d_max timeconst)
+    of solreffriction/solimpfriction).
     """
     brake = FrictionBrake(torque_max=0.5)
     force, seconds = 3.0, 8.0
