@@ -39,7 +39,7 @@ from friwalk_mj.controllers.brakes import FrictionBrake, ViscousBrake
 from friwalk_mj.controllers.walker import WalkerParams
 from friwalk_mj.model import home_data, load_model, physics_step, tip_over_angle, walker_params
 from friwalk_mj.mujoco_plant import MujocoPlant
-from friwalk_mj.plant import BrakeCommand, HandleForces, PhysicsError, Pose
+from friwalk_mj.plant import BrakeCommand, HandleForces, PhysicsError, Plant, Pose
 from friwalk_mj.unicycle import UnicyclePlant
 from friwalk_mj.walker_spec import GRAVITY, WalkerSpec
 
@@ -305,14 +305,14 @@ def _lock_rear_wheels(model: mujoco.MjModel, data: mujoco.MjData) -> None:
 # ------------------------------------------------------------------------------ the plants
 
 
-def _roll(plant, seconds: float, steps: int = TICK) -> None:
+def _roll(plant: Plant, seconds: float, steps: int = TICK) -> None:
     """Advance ``seconds`` in calls of ``steps`` physics steps (1: the handle forces are
     re-aimed with the chassis every step)."""
     for _ in range(round(seconds / (plant.physics_step * steps))):
         plant.advance(steps)
 
 
-def _push(plant, left: float, right: float | None = None) -> None:
+def _push(plant: Plant, left: float, right: float | None = None) -> None:
     right = left if right is None else right
     plant.apply_handle_forces(HandleForces((left, 0.0), (right, 0.0)))
 
