@@ -8,9 +8,10 @@ one run. Decisions:
   beside its own (an old recording beside new metrics). It is refused, or, when asked
   (``overwrite``, ``--overwrite``), removed whole first; a folder that holds files but no
   ``scenario.json`` is not a run folder and is never removed.
-- ``metrics.json`` is written first with ``status: "not finished"`` and replaced (atomically)
-  when the run ends, so a run killed by SIGKILL or a power cut leaves a folder that says it did
-  not finish, never the metrics of an earlier run.
+- ``scenario.json`` is written first, then ``metrics.json`` with ``status: "not finished"``,
+  replaced (atomically) when the run ends, so a run killed by SIGKILL or a power cut leaves a
+  folder that says it did not finish (a missing ``metrics.json`` says so too), never the
+  metrics of an earlier run.
 - Without a folder named, ``friwalk run NAME`` takes ``runs/NAME``, or ``runs/NAME-2``, ... the
   first that is free, so running a command twice keeps both runs.
 """

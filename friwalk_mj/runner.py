@@ -70,7 +70,8 @@ def run(
             )
     out = prepare(out_dir, overwrite) if out_dir is not None else None
     if out is not None:
-        write_json(out / "metrics.json", {"status": NOT_FINISHED})
+        # scenario.json first: a folder killed between the two files is then a run that did not
+        # finish (which a resumed sweep replaces), not a folder of unknown files it must refuse.
         write_json(
             out / "scenario.json",
             {
@@ -80,6 +81,7 @@ def run(
                 "versions": package_versions(),
             },
         )
+        write_json(out / "metrics.json", {"status": NOT_FINISHED})
     sinks: list[BlockSink] = []
     recorder = None
     series_file = None

@@ -120,3 +120,26 @@ def test_a_scenario_name_is_a_name_never_a_path(
     assert main(["run", "paper-cooperative", *SHORT, "--set", f"name={name}"]) == 2
     assert "a name, not a path; --out chooses the folder" in capsys.readouterr().err
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_run_killed_after_its_first_file_is_a_run_that_did_not_finish(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Killed between writing its first two files, a folder is still a run (scenario.json first),
+    so a resumed sweep (``--overwrite``) replaces it instead of refusing unknown files."""
+    import friwalk_mj.runner as runner
+
+    real = runner.write_json
+
+    def killed_after_one_file(path: Path, content: object) -> None:
+        real(path, content)
+        monkeypatch.setattr(runner, "write_json", real)
+        raise SystemExit("killed")
+
+    monkeypatch.setattr(runner, "write_json", killed_after_one_file)
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit):
+        main(["run", "paper-cooperative", *SHORT, "--out", str(out)])
+    assert [p.name for p in out.iterdir()] == ["scenario.json"]
+    assert main(["run", "paper-cooperative", *SHORT, "--out", str(out), "--overwrite"]) == 0
+    assert _status(out) == "finished"

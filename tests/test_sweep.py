@@ -80,8 +80,11 @@ def test_resume_skips_finished_and_failed_runs(tmp_path: Path, capsys) -> None:
     csv_first = (tmp_path / "results.csv").read_bytes()
     ids = [run.id for run in first.runs]
     paths = [tmp_path / "runs" / run_id / "metrics.json" for run_id in ids]
-    # An interrupted sweep: one run never wrote metrics, one was interrupted, one failed.
-    paths[1].unlink()
+    # An interrupted sweep: one run was killed after its first file, one was interrupted, one
+    # failed.
+    for file in paths[1].parent.iterdir():
+        if file.name != "scenario.json":
+            file.unlink()
     interrupted = _metrics(tmp_path, ids[2]) | {"status": "interrupted"}
     paths[2].write_text(json.dumps(interrupted))
     failed = {"status": "failed", "error": "RuntimeError: earlier failure"}
