@@ -61,6 +61,10 @@ class RunAborted(RuntimeError):
         self.cause = cause
         self.result = result
 
+    def __reduce__(self) -> tuple[type[RunAborted], tuple[str, BaseException, RunResult]]:
+        # Rebuilt from its three arguments in another process (a pool's worker raised it).
+        return (type(self), (self.status, self.cause, self.result))
+
 
 class BlockSink(Protocol):
     """Where the loop sends blocks of consecutive ticks as they are made (a recording)."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import pickle
 import sys
 import textwrap
 from pathlib import Path
@@ -120,6 +121,10 @@ def test_a_bad_controller_fails_the_run_naming_itself_and_the_tick(
     import re
 
     assert re.search(message, str(caught.value.cause)), str(caught.value.cause)
+    # A worker process's failure reaches its pool whole.
+    again = pickle.loads(pickle.dumps(caught.value))
+    assert (str(again), again.status) == (str(caught.value), "failed")
+    assert again.result.metrics == caught.value.result.metrics
 
 
 def test_diagnostics_are_recorded_and_a_new_name_later_is_refused(tmp_path: Path) -> None:
