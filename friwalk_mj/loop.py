@@ -21,14 +21,14 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from friwalk_mj.controllers.estimation import TruthSample
-from friwalk_mj.controllers.interface import ControllerError
+from friwalk_mj.controllers.interface import ControllerError, Observation
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.walker import handle_forces_to_wheel_torques
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.metrics import Metrics, MetricsAccumulator
 from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person
-from friwalk_mj.plant import BrakeCommand, Plant, Pose, substeps
+from friwalk_mj.plant import Plant, Pose, substeps
 from friwalk_mj.records import DIAGNOSTIC_PREFIX, SERIES_KEYS, TickRecord
 from friwalk_mj.sensors import Sensors
 
@@ -173,6 +173,10 @@ class ClosedLoop:
         self.T_d, self.injected = T_d, dict(injected)
         self.substeps = substeps(control_period, plant.physics_step)
 
+    def start(self, sinks: Sequence[BlockSink] = (), *, keep_series: bool = True) -> LoopRun:
+        """A run of this loop from its initial pose, to be made tick by tick (:class:`LoopRun`)."""
+        return LoopRun(self, sinks, keep_series)
+
     def run(
         self,
         sinks: Sequence[BlockSink] = (),
@@ -191,125 +195,176 @@ class ClosedLoop:
                 SIGTERM or ``should_stop``); its ``result`` has the metrics and the series up
                 to the last tick made.
         """
-        plant, person, sensors, faults, onboard, path = (
-            self.plant, self.person, self.sensors, self.faults, self.onboard, self.path
-        )  # fmt: skip
-        walker, dt, n_sub = plant.params, self.dt, self.substeps
-        plant.reset(self.initial_pose)
-        length = path.length
-        near_end = length - 2.0 * self.goal_tolerance
-        n_ticks = math.ceil(self.duration / dt - 1e-9)
-        metrics = MetricsAccumulator(dt, self.T_d)
-        buffer = _Buffer(keep_series, n_ticks)
-        s_metric = path.project(self.initial_pose.x, self.initial_pose.y)
-        completion_time = None
-        applied = BrakeCommand()
+        ticks = self.start(sinks, keep_series=keep_series)
+        decide, observe, act = self.onboard.decide, ticks.observe, ticks.act
         aborted: tuple[str, BaseException] | None = None
-        wall_start = time.perf_counter()
-
-        def flush() -> None:
-            block = buffer.pending()
-            metrics.add(block)
-            for sink in sinks:
-                sink.log_block(block)
-
         try:
-            for _ in range(n_ticks):
+            while not ticks.done:
                 if should_stop is not None and should_stop():
                     raise KeyboardInterrupt("stop requested")
-                truth = plant.truth()
-                pose = truth.pose
-                forces = faults.forces(person.step(truth), truth.t)
-                plant.apply_handle_forces(forces)
-                tau_h = handle_forces_to_wheel_torques(forces.left, forces.right, walker)
-                measured, encoder_valid, pose_valid = faults.measurement(sensors.read(truth))
-                oracle = TruthSample(truth.wheel_speed_left, truth.wheel_speed_right, *tau_h)
-                tick = onboard.step(measured, encoder_valid, pose_valid, oracle)
-                applied = faults.brakes(tick.command, truth.t)
-                plant.set_brakes(applied)
-
-                est, health = tick.estimate, tick.health
-                injected = faults.active(truth.t)
-                s_metric = path.project(pose.x, pose.y, s_metric)
-                p, l, th = path.frenet(pose.x, pose.y, pose.theta, s_metric)
-                buffer.append(
-                    TickRecord(
-                        t=truth.t,
-                        x=pose.x,
-                        y=pose.y,
-                        theta=pose.theta,
-                        v=truth.v,
-                        omega=truth.omega,
-                        wheel_speed_left=truth.wheel_speed_left,
-                        wheel_speed_right=truth.wheel_speed_right,
-                        tau_h_left=tau_h[0],
-                        tau_h_right=tau_h[1],
-                        tau_b_left=truth.tau_b_left,
-                        tau_b_right=truth.tau_b_right,
-                        level_left=applied.level_left,
-                        level_right=applied.level_right,
-                        hold=float(applied.hold),
-                        force_left=forces.left[0],
-                        force_right=forces.right[0],
-                        lateral_slip=truth.lateral_slip,
-                        s=s_metric,
-                        p=p,
-                        l=l,
-                        theta_tilde=th,
-                        V=0.5 * (l * l + th * th),
-                        est_wheel_speed_left=est.wheel_speed_left,
-                        est_wheel_speed_right=est.wheel_speed_right,
-                        est_tau_h_left=est.tau_h_left,
-                        est_tau_h_right=est.tau_h_right,
-                        commanded_left=tick.command.level_left,
-                        commanded_right=tick.command.level_right,
-                        applied_left=truth.brake_level_left,
-                        applied_right=truth.brake_level_right,
-                        fault_encoder=injected.encoder,
-                        fault_localisation=injected.localisation,
-                        fault_brake=injected.brake,
-                        fault_push=injected.push,
-                        detected_encoder=health.encoder_fault,
-                        detected_localisation=health.localisation_fault or health.pose_rejected,
-                        detected_brake=health.brake_fault,
-                        detected_push=health.push_spike,
-                        degraded=health.degraded,
-                        pose_rejected=health.pose_rejected,
-                        slip_left=truth.slip_left,
-                        slip_right=truth.slip_right,
-                        est_tau_g_left=est.tau_g_left,
-                        est_tau_g_right=est.tau_g_right,
-                        est_slip=est.slip,
-                        est_payload_mass=est.payload_mass,
-                        est_payload_x=est.payload_x,
-                        est_slope=est.slope,
-                    ),
-                    tick.diagnostics,
-                )
-                if buffer.made - buffer.sent >= BLOCK_TICKS:
-                    flush()
-                # Completion can only happen with the closest path point near the end: test there.
-                if s_metric >= near_end:
-                    p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, length)
-                    if p_end >= 0.0 and abs(l_end) <= self.goal_tolerance:
-                        completion_time = truth.t
-                        break
-                plant.advance(n_sub)
+                obs = observe()
+                act(obs, decide(obs))
         except KeyboardInterrupt as error:
             aborted = ("interrupted", error)
         except Exception as error:
             aborted = ("failed", error)
         finally:
-            if buffer.made > buffer.sent:
-                try:
-                    flush()
-                except Exception:
-                    if aborted is None:
-                        raise  # a sink's error of its own; otherwise keep the run's first error
-        wall_time = time.perf_counter() - wall_start
-        result = RunResult(
-            metrics.result(completion_time, wall_time, self.injected), buffer.series()
-        )
+            ticks.close(keep_first_error=aborted is not None)
+        result = ticks.result()
         if aborted is not None:
             raise RunAborted(aborted[0], aborted[1], result) from aborted[1]
         return result
+
+
+class LoopRun:
+    """One run of a :class:`ClosedLoop`, made one tick at a time (``ClosedLoop.start``).
+
+    A tick is two halves with the controller between them: :meth:`observe` reads the plant's
+    state, lets the person push, reads the sensors (through the faults) and runs the on-board
+    estimation and monitor, returning the controller's observation; :meth:`act` takes a
+    controller's output for it through the safety monitor to the brakes, records the tick,
+    tests completion and integrates one control period. ``ClosedLoop.run`` puts the run's
+    controller between them; a learning environment puts its agent's action there
+    (``friwalk_mj.envs``). :meth:`close` sends the last ticks, :meth:`result` gives the run's
+    metrics and series. ``done`` is True once the path is completed or the duration is reached;
+    ``record`` is the last tick's record (the plant's truth), ``completion_time`` [s] or None.
+    """
+
+    def __init__(self, loop: ClosedLoop, sinks: Sequence[BlockSink], keep_series: bool) -> None:
+        self.loop, self.sinks = loop, tuple(sinks)
+        loop.plant.reset(loop.initial_pose)
+        path = loop.path
+        self._length = path.length
+        self._near_end = self._length - 2.0 * loop.goal_tolerance
+        self._ticks_left = math.ceil(loop.duration / loop.dt - 1e-9)
+        self.done = self._ticks_left <= 0
+        self._metrics = MetricsAccumulator(loop.dt, loop.T_d)
+        self._buffer = _Buffer(keep_series, self._ticks_left)
+        self._s_metric = path.project(loop.initial_pose.x, loop.initial_pose.y)
+        self.completion_time: float | None = None
+        self.record: TickRecord | None = None
+        self._wall_start = time.perf_counter()
+
+    def observe(self) -> Observation:
+        """The first half of the next tick: the controller's observation."""
+        loop = self.loop
+        plant, faults = loop.plant, loop.faults
+        self._truth = truth = plant.truth()
+        self._forces = forces = faults.forces(loop.person.step(truth), truth.t)
+        plant.apply_handle_forces(forces)
+        self._tau_h = tau_h = handle_forces_to_wheel_torques(
+            forces.left, forces.right, plant.params
+        )
+        measured, encoder_valid, pose_valid = faults.measurement(loop.sensors.read(truth))
+        oracle = TruthSample(truth.wheel_speed_left, truth.wheel_speed_right, *tau_h)
+        return loop.onboard.observe(measured, encoder_valid, pose_valid, oracle)
+
+    def act(self, obs: Observation, out: object) -> None:
+        """The second half of the tick :meth:`observe` began: a controller's output ``out`` for
+        ``obs`` through the safety monitor to the brakes, the tick recorded, completion tested,
+        one control period integrated (unless completed).
+
+        Raises:
+            ControllerError: ``out`` is not a brake command.
+            PhysicsError: the simulation broke down.
+        """
+        loop, buffer, path = self.loop, self._buffer, self.loop.path
+        truth, forces, tau_h = self._truth, self._forces, self._tau_h
+        tick = loop.onboard.command(obs, out)
+        applied = loop.faults.brakes(tick.command, truth.t)
+        loop.plant.set_brakes(applied)
+
+        pose = truth.pose
+        est, health = tick.estimate, tick.health
+        injected = loop.faults.active(truth.t)
+        self._s_metric = s_metric = path.project(pose.x, pose.y, self._s_metric)
+        p, l, th = path.frenet(pose.x, pose.y, pose.theta, s_metric)
+        self.record = record = TickRecord(
+            t=truth.t,
+            x=pose.x,
+            y=pose.y,
+            theta=pose.theta,
+            v=truth.v,
+            omega=truth.omega,
+            wheel_speed_left=truth.wheel_speed_left,
+            wheel_speed_right=truth.wheel_speed_right,
+            tau_h_left=tau_h[0],
+            tau_h_right=tau_h[1],
+            tau_b_left=truth.tau_b_left,
+            tau_b_right=truth.tau_b_right,
+            level_left=applied.level_left,
+            level_right=applied.level_right,
+            hold=float(applied.hold),
+            force_left=forces.left[0],
+            force_right=forces.right[0],
+            lateral_slip=truth.lateral_slip,
+            s=s_metric,
+            p=p,
+            l=l,
+            theta_tilde=th,
+            V=0.5 * (l * l + th * th),
+            est_wheel_speed_left=est.wheel_speed_left,
+            est_wheel_speed_right=est.wheel_speed_right,
+            est_tau_h_left=est.tau_h_left,
+            est_tau_h_right=est.tau_h_right,
+            commanded_left=tick.command.level_left,
+            commanded_right=tick.command.level_right,
+            applied_left=truth.brake_level_left,
+            applied_right=truth.brake_level_right,
+            fault_encoder=injected.encoder,
+            fault_localisation=injected.localisation,
+            fault_brake=injected.brake,
+            fault_push=injected.push,
+            detected_encoder=health.encoder_fault,
+            detected_localisation=health.localisation_fault or health.pose_rejected,
+            detected_brake=health.brake_fault,
+            detected_push=health.push_spike,
+            degraded=health.degraded,
+            pose_rejected=health.pose_rejected,
+            slip_left=truth.slip_left,
+            slip_right=truth.slip_right,
+            est_tau_g_left=est.tau_g_left,
+            est_tau_g_right=est.tau_g_right,
+            est_slip=est.slip,
+            est_payload_mass=est.payload_mass,
+            est_payload_x=est.payload_x,
+            est_slope=est.slope,
+        )
+        buffer.append(record, tick.diagnostics)
+        if buffer.made - buffer.sent >= BLOCK_TICKS:
+            self._flush()
+        self._ticks_left -= 1
+        # Completion can only happen with the closest path point near the end: test there.
+        if s_metric >= self._near_end:
+            p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, self._length)
+            if p_end >= 0.0 and abs(l_end) <= loop.goal_tolerance:
+                self.completion_time = truth.t
+                self.done = True
+                return
+        loop.plant.advance(loop.substeps)
+        self.done = self._ticks_left <= 0
+
+    def _flush(self) -> None:
+        block = self._buffer.pending()
+        self._metrics.add(block)
+        for sink in self.sinks:
+            sink.log_block(block)
+
+    def close(self, keep_first_error: bool = False) -> None:
+        """Send the ticks not sent yet to the metrics and the sinks. ``keep_first_error``: the
+        run already failed, so a sink's error now is not raised (the run's first error is what
+        counts)."""
+        if self._buffer.made > self._buffer.sent:
+            try:
+                self._flush()
+            except Exception:
+                if not keep_first_error:
+                    raise
+
+    def result(self) -> RunResult:
+        """The run's metrics and (if kept) series so far; call :meth:`close` first."""
+        wall_time = time.perf_counter() - self._wall_start
+        return RunResult(
+            self._metrics.result(self.completion_time, wall_time, self.loop.injected),
+            self._buffer.series(),
+        )

@@ -106,6 +106,8 @@ class Onboard:
         self._feedback = (0.0, 0.0)
         self._s: float | None = None
         self._first = True
+        self._estimate = self._last_estimate
+        self._health = Health(None, False, False, False, False, False, False, False, None)
 
     def _observe(self, t: float, pose: tuple[float, float, float], est: Estimate) -> Observation:
         """The controller's view: the known pose against the closest path point."""
@@ -121,16 +123,12 @@ class Onboard:
             est.tau_g_left, est.tau_g_right, est.slip,
         )  # fmt: skip
 
-    def step(
+    def observe(
         self, measured: Measurement, encoder_valid: bool, pose_valid: bool, oracle: TruthSample
-    ) -> OnboardTick:
-        """One tick on this tick's (fault-injected) measurements; ``oracle`` is the plant's
-        truth for the oracle estimator only.
-
-        Raises:
-            ControllerError: the controller raised, or returned what is not a brake command
-                (naming the controller and the tick).
-        """
+    ) -> Observation:
+        """The first half of a tick: estimation and monitoring on this tick's (fault-injected)
+        measurements; returns the controller's observation. ``oracle`` is the plant's truth for
+        the oracle estimator only."""
         ctx = self._context
         feedback = (measured.brake_level_left, measured.brake_level_right)
         held, self._feedback = self._lag.held(self._feedback, feedback), feedback
@@ -164,16 +162,33 @@ class Onboard:
         if self._encoder_fault and not health.encoder_fault:
             self._restart = True  # the filter saw bad counts: start it again from the next reading
         self._encoder_fault = health.encoder_fault
-
+        self._estimate, self._health = estimate, health
         pose = health.pose if health.pose is not None else (measured.x, measured.y, measured.theta)
-        obs = self._observe(measured.t, pose, estimate)
+        return self._observe(measured.t, pose, estimate)
+
+    def decide(self, obs: Observation) -> object:
+        """The run's controller's output for ``obs``.
+
+        Raises:
+            ControllerError: the controller raised (naming it and the tick).
+        """
         try:
-            out = self._controller.step(obs)
+            return self._controller.step(obs)
         except Exception as error:
             raise ControllerError(
-                f"controller {ctx.name!r} at t = {obs.t:.2f} s raised "
+                f"controller {self._context.name!r} at t = {obs.t:.2f} s raised "
                 f"{type(error).__name__}: {error}"
             ) from error
+
+    def command(self, obs: Observation, out: object) -> OnboardTick:
+        """The second half of a tick: a controller's output ``out`` for ``obs`` (the run's
+        controller's, or a policy's) through the safety monitor to the brake command.
+
+        Raises:
+            ControllerError: ``out`` is not a brake command (naming the controller and the tick).
+        """
+        ctx = self._context
+        health = self._health
         action = as_action(ctx.name, obs, out, check_diagnostics=self._first)
         self._first = False
         levels = safe_levels(
@@ -186,4 +201,16 @@ class Onboard:
         hold = action.hold and not health.degraded
         self._command = BrakeCommand(levels[0], levels[1], hold)
         diagnostics = action.diagnostics if action.diagnostics is not None else NO_DIAGNOSTICS
-        return OnboardTick(self._command, diagnostics, estimate, health, obs)
+        return OnboardTick(self._command, diagnostics, self._estimate, health, obs)
+
+    def step(
+        self, measured: Measurement, encoder_valid: bool, pose_valid: bool, oracle: TruthSample
+    ) -> OnboardTick:
+        """One whole tick: :meth:`observe`, the run's controller, :meth:`command`.
+
+        Raises:
+            ControllerError: the controller raised, or returned what is not a brake command
+                (naming the controller and the tick).
+        """
+        obs = self.observe(measured, encoder_valid, pose_valid, oracle)
+        return self.command(obs, self.decide(obs))
