@@ -22,7 +22,7 @@ from typing import Any
 
 from friwalk_mj.benchmarks import Result, format_table
 
-BENCHES: tuple[str, ...] = ("allocation", "tick", "loop", "memory", "growth", "estimation")
+BENCHES: tuple[str, ...] = ("allocation", "tick", "loop", "memory", "growth", "estimation", "env")
 EXIT_MISSED = 1
 EXIT_USAGE = 2
 

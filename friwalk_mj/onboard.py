@@ -109,6 +109,11 @@ class Onboard:
         self._estimate = self._last_estimate
         self._health = Health(None, False, False, False, False, False, False, False, None)
 
+    @property
+    def context(self) -> ControllerContext:
+        """The context the run's controller was made with."""
+        return self._context
+
     def _observe(self, t: float, pose: tuple[float, float, float], est: Estimate) -> Observation:
         """The controller's view: the known pose against the closest path point."""
         path, walker = self._context.path, self._context.walker

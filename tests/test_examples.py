@@ -42,6 +42,8 @@ def test_every_example_is_tested_here() -> None:
         "plot_run.py",
         "sweep_scenario_file.py",
         "my_controller.py",  # run by tests/test_controllers.py and tests/test_sweep.py
+        "train_brake_policy.py",  # run by tests/test_envs.py
+        "train_sb3.py",  # needs Stable-Baselines3, which is not a dependency: not run
     }
     present = {p.name for p in EXAMPLES.iterdir() if p.suffix in (".py", ".toml")}
     assert present == tested
