@@ -10,8 +10,9 @@ every variant one after the other; figures are medians over rounds after a warm-
   loop / env is the overhead of the Gymnasium layer. Judged: <= 1.3x;
 - env, fixed action: the environment alone (brakes released), steps per second (report);
 - vectors: ``SyncVectorEnv`` and ``AsyncVectorEnv`` of 2 and 8 environments, fixed actions, in
-  environment steps per second summed over the vector (report: on a machine of N cores an async
-  vector of more than N environments cannot go faster than N).
+  environment steps per second summed over the vector, the median of the rounds' stretches
+  (report: on a machine of N cores an async vector of more than N environments cannot go faster
+  than N; on a machine shared with other work these figures move with its load).
 
 ``python -m friwalk_mj.benchmarks.bench_env [--quick]``.
 """
@@ -30,7 +31,7 @@ SCENARIO = "paper-cooperative"
 ROUNDS, QUICK_ROUNDS = 3, 2
 TARGET_OVERHEAD = 1.3
 VECTOR_SIZES = (2, 8)
-VECTOR_STEPS, QUICK_VECTOR_STEPS = 2000, 500
+VECTOR_STEPS, QUICK_VECTOR_STEPS = 1000, 300
 
 
 def _scenario(quick: bool) -> Any:
@@ -69,9 +70,10 @@ def env_rate(env: Any, reference: bool) -> float:
             return steps / (time.perf_counter() - start)
 
 
-def vector_rate(kind: str, n: int, scenario: Any, steps: int) -> float:
+def vector_rate(kind: str, n: int, scenario: Any, steps: int, rounds: int) -> float:
     """Environment steps per second of a vector of ``n`` (``sync`` or ``async``), fixed actions,
-    episodes restarting as they end (set-up excluded)."""
+    episodes restarting as they end: the median of ``rounds`` stretches of ``steps`` steps
+    (set-up excluded)."""
     import gymnasium
 
     import friwalk_mj.envs as envs
@@ -86,10 +88,13 @@ def vector_rate(kind: str, n: int, scenario: Any, steps: int) -> float:
     try:
         vec.reset(seed=list(range(n)))
         actions = np.zeros((n, 2), dtype=np.float32)
-        start = time.perf_counter()
-        for _ in range(steps):
-            vec.step(actions)
-        return n * steps / (time.perf_counter() - start)
+        rates = []
+        for _ in range(rounds):
+            start = time.perf_counter()
+            for _ in range(steps):
+                vec.step(actions)
+            rates.append(n * steps / (time.perf_counter() - start))
+        return median(rates)
     finally:
         vec.close()
 
@@ -119,7 +124,7 @@ def run(quick: bool = False) -> list[Result]:
     steps = QUICK_VECTOR_STEPS if quick else VECTOR_STEPS
     for kind in ("sync", "async"):
         for n in VECTOR_SIZES:
-            rate = vector_rate(kind, n, scenario, steps)
+            rate = vector_rate(kind, n, scenario, steps, rounds)
             print(f"{kind} vector of {n}: {rate:.0f} env steps/s")
             results.append(report(f"env.{kind}{n}", rate, "steps/s", f"{kind} vector of {n}"))
     return results

@@ -21,7 +21,7 @@ from friwalk_mj import scenarios
 from friwalk_mj.assembly import simulate
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.envs import BrakeGuidanceEnv, EpisodeFamily, reference_policy
-from friwalk_mj.envs.observation import INDEX, NAMES, SIZE
+from friwalk_mj.envs.observation import INDEX, NAMES, SIZE, features
 from friwalk_mj.envs.policy import SIZE as POLICY_SIZE
 from friwalk_mj.envs.policy import LinearPolicy
 from friwalk_mj.plant import PhysicsError
@@ -163,6 +163,16 @@ def test_observation_is_the_onboard_view_not_the_truth() -> None:
         seen = obs[[INDEX["wheel_speed_left"], INDEX["wheel_speed_right"]]]
         actual = np.array([truth.wheel_speed_left, truth.wheel_speed_right])
         assert np.array_equal(seen, actual) == equal, estimator
+
+
+def test_observation_entries_are_clipped_into_their_bounds_and_nan_is_zero() -> None:
+    env = BrakeGuidanceEnv("paper-cooperative", overrides=IDEAL, episodes=None)
+    env.reset()
+    broken = env._obs._replace(l=math.nan, x=1e9, wheel_speed_left=-1e6)
+    vector = features(broken, env._path, (0.0, 1.0))
+    assert vector[INDEX["l"]] == 0.0 and vector[INDEX["x"]] == 1e5
+    assert vector[INDEX["wheel_speed_left"]] == -100.0 and vector[INDEX["previous_right"]] == 1.0
+    assert env.observation_space.contains(vector)
 
 
 def test_termination_truncation_and_reward_terms(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -315,6 +325,8 @@ def test_the_training_example_trains_a_policy_the_league_can_load(tmp_path: Path
     assert done.stdout.count("iteration") == 2
     policy = LinearPolicy.load(out)
     assert np.any(policy.weights != 0.0)  # the search moved off the released brakes
+    shipped = LinearPolicy.load(REPO / "examples" / "brake_policy.npz")  # the README's league row
+    assert shipped.weights.shape == policy.weights.shape
 
 
 def test_observation_names_are_documented() -> None:

@@ -20,6 +20,7 @@ safety monitor, which still releases or equalises the brakes on a detected fault
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -165,10 +166,11 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         run, obs, loop = self._run, self._obs, self.loop
         if run is None or obs is None or loop is None:
             raise gym.error.ResetNeeded("call reset() before step() (and after an episode ends)")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,) or not np.all(np.isfinite(a)):
+        a = np.asarray(action)
+        left, right = (float(a[0]), float(a[1])) if a.shape == (2,) else (math.nan, math.nan)
+        if not (math.isfinite(left) and math.isfinite(right)):
             raise InvalidParameter(f"action must be 2 finite brake levels, got {action!r}")
-        levels = (min(max(float(a[0]), 0.0), 1.0), min(max(float(a[1]), 0.0), 1.0))
+        levels = (min(max(left, 0.0), 1.0), min(max(right, 0.0), 1.0))
         failure: Exception | None = None
         try:
             run.act(obs, levels)

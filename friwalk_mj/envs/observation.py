@@ -97,13 +97,17 @@ def features(obs: Observation, path: Path, previous: Sequence[float]) -> np.ndar
         1.0 if obs.slip else 0.0, previous[0], previous[1], obs.x, obs.y, obs.theta,
     ]  # fmt: skip
     vector = np.array(values, dtype=np.float64)
-    return np.clip(np.nan_to_num(vector, nan=0.0), LOW, HIGH)
+    np.minimum(vector, HIGH, out=vector)
+    np.maximum(vector, LOW, out=vector)
+    if math.isnan(vector.sum()):  # the ufuncs keep a NaN: rare, so tested on the sum
+        vector[np.isnan(vector)] = 0.0
+    return vector
 
 
 def to_observation(vector: np.ndarray, t: float = 0.0) -> Observation:
     """The controller's ``Observation`` a vector of :func:`features` came from (``t`` [s] is not
     in the vector; ``curvature`` is the one at the closest point)."""
-    v = [float(x) for x in vector]
+    v = vector.tolist()
     i = INDEX
     return Observation(
         t, v[i["x"]], v[i["y"]], v[i["theta"]],
