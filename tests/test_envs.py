@@ -282,6 +282,14 @@ for _ in range(100):
 later = env.render()
 assert first.shape == (480, 640, 3) and first.dtype == np.uint8, first.shape
 assert first.std() > 5.0 and np.abs(first.astype(int) - later.astype(int)).mean() > 0.5
+# check_env on the MuJoCo plant, made through gymnasium.make so that it also renders
+import warnings, gymnasium
+from gymnasium.utils.env_checker import check_env
+import friwalk_mj.envs
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    check_env(gymnasium.make(friwalk_mj.envs.ENV_ID, render_mode="rgb_array").unwrapped)
+assert not caught, [str(w.message) for w in caught]
 print("rendered")
 """
 
