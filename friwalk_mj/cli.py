@@ -68,12 +68,35 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--quiet", action="store_true", help="no progress bar (none either when not a terminal)"
     )
-    compare = commands.add_parser("compare", help="run one scenario on both plants and compare")
+    compare = commands.add_parser(
+        "compare",
+        help="two runs of one scenario side by side (MuJoCo against the unicycle by default), "
+        "or a fidelity map over a grid",
+        description="Run SCENARIO on MuJoCo and on the ideal unicycle (or, with --against, as "
+        "given and with the changes of --against) and write both run folders, comparison.md, "
+        "comparison.png and comparison.rrd (both walkers in one recording) into --out. With "
+        "--grid: the fidelity map, both plants at every grid point (docs/fidelity.md).",
+    )
     _scenario_arguments(compare)
     compare.add_argument("--out", type=Path, help="output directory (default: runs/NAME-compare)")
     compare.add_argument(
-        "--no-guidance", action="store_true", help="brakes off on both plants: controller none"
+        "--no-guidance", action="store_true", help="brakes off on both runs: controller none"
     )
+    compare.add_argument(
+        "--against",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="the second run is the first with these changes (repeatable, as --set), e.g. "
+        "--against controller=none; default: plant=unicycle against plant=mujoco",
+    )
+    compare.add_argument(
+        "--overwrite", action="store_true", help="replace the runs --out holds already"
+    )
+    compare.add_argument("--no-record", action="store_true", help="write no recordings")
+    from friwalk_mj.fidelity import add_fidelity_options
+
+    add_fidelity_options(compare)
     reproduce = commands.add_parser(
         "reproduce", help="the paper's experiments: figures and results table (minutes)"
     )
@@ -291,18 +314,30 @@ def _cmd_run(args: argparse.Namespace, stop: _StopRequest) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    if args.grid:
+        from friwalk_mj.fidelity import cmd_fidelity
+
+        return cmd_fidelity(args)
     from friwalk_mj.compare import compare
+    from friwalk_mj.run_folder import free_folder
 
     scenario = _resolve(args)
-    out = args.out if args.out is not None else Path("runs") / f"{scenario.name}-compare"
-    summary = compare(scenario, out).summary
-    print(
-        f"{_label(scenario, _origin(args, scenario))}: position difference max {summary['position_difference_max_m']:.3f} m, "
-        f"RMS {summary['position_difference_rms_m']:.3f} m; completion MuJoCo "
-        f"{_seconds(summary['completion_time_mujoco_s'])}, unicycle "
-        f"{_seconds(summary['completion_time_unicycle_s'])}"
+    out = (
+        args.out if args.out is not None else free_folder(Path("runs"), f"{scenario.name}-compare")
     )
-    print(f"report in {out}/comparison.md")
+    comparison = compare(
+        scenario, out, args.against, overwrite=args.overwrite, record=not args.no_record
+    )
+    summary = comparison.summary
+    la, lb = comparison.labels
+    times = summary["completion_time_s"]
+    print(
+        f"{_label(scenario, _origin(args, scenario))}, {la} against {lb}: position difference "
+        f"max {summary['position_difference_max_m']:.3f} m, "
+        f"RMS {summary['position_difference_rms_m']:.3f} m; completion {la} "
+        f"{_seconds(times[la])}, {lb} {_seconds(times[lb])}"
+    )
+    print(f"report in {out}/comparison.md, figure comparison.png, recording comparison.rrd")
     return 0
 
 

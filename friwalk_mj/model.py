@@ -111,6 +111,26 @@ def _apply_walker(spec: mujoco.MjSpec, walker: WalkerSpec) -> None:
         # Contact friction is the max over the two geoms: set both sides.
         geom.friction = [walker.floor_friction, geom.friction[1], geom.friction[2]]
     spec.option.gravity = list(walker.gravity)
+    if walker.caster_trail is not None:
+        _set_caster_trail(spec, walker.caster_trail)
+
+
+def _set_caster_trail(spec: mujoco.MjSpec, trail: float) -> None:
+    """Move each caster wheel's hub ``trail`` behind its swivel axis (body x of the fork), and
+    stretch the fork's visual box from the axis to the hub (1 cm beyond either end, as in the
+    packaged MJCF)."""
+    for fork_name, wheel_name in (
+        (CASTER_FORK_BODY_LEFT, CASTER_WHEEL_BODY_LEFT),
+        (CASTER_FORK_BODY_RIGHT, CASTER_WHEEL_BODY_RIGHT),
+    ):
+        wheel = spec.body(wheel_name)
+        if wheel is None:
+            raise ModelError(f"model has no body named {wheel_name!r} (walker.caster_trail)")
+        wheel.pos = [-trail, wheel.pos[1], wheel.pos[2]]
+        fork = spec.geom(fork_name)
+        if fork is not None:
+            fork.pos = [-trail / 2.0, fork.pos[1], fork.pos[2]]
+            fork.size = [trail / 2.0 + 0.01, fork.size[1], fork.size[2]]
 
 
 @functools.lru_cache(maxsize=8)

@@ -35,7 +35,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import rerun as rr
@@ -62,6 +62,15 @@ NEUTRAL: Color = (90, 90, 90)
 ACCENT: Color = (214, 39, 40)
 OTHER: Color = (44, 160, 44)
 TUNNEL: Color = (150, 210, 150)
+# The travelled path of each walker of a recording, in order (the first: a single run's).
+TRAIL_COLORS: tuple[Color, ...] = (ACCENT, (148, 103, 189), (140, 86, 75), (227, 119, 194))
+
+
+def _lighter(color: Color) -> Color:
+    """``color`` halfway to white: the second walker's series beside the first's."""
+    r, g, b = color
+    return ((r + 255) // 2, (g + 255) // 2, (b + 255) // 2)
+
 
 PATH_HEIGHT = 0.005  # [m] above the floor, so the path is not hidden by it
 FORCE_SCALE = 0.01  # [m/N] arrow length per newton of handle force
@@ -228,19 +237,133 @@ def _rotate_z(q: np.ndarray) -> np.ndarray:
     return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
 
 
+# A legend lists at most this many series before it covers its plot (and the viewer cuts the
+# list short): every time-series view of a recording shows this many at most.
+MAX_LEGEND_SERIES = 3
+
+# The time-series panels of a recording, by the entities (unprefixed) they plot; entities of
+# this list that a recording lacks (an estimate not made) are simply empty.
+_PANELS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("Brake levels", ("brakes/left", "brakes/right")),
+    ("Brakes applied, hold", ("brakes/applied_left", "brakes/applied_right", "brakes/hold")),
+    ("Comfort V and T_d", ("comfort/V", "comfort/T_d")),
+    ("Tracking errors", ("errors/l", "errors/theta_tilde")),
+    ("Lateral slip", ("errors/lateral_slip",)),
+    ("Left wheel speed", ("wheels/speed_left", "wheels/est_speed_left")),
+    ("Right wheel speed", ("wheels/speed_right", "wheels/est_speed_right")),
+    ("Left wheel torques", ("torques/tau_h_left", "torques/est_tau_h_left", "torques/tau_b_left")),
+    (
+        "Right wheel torques",
+        ("torques/tau_h_right", "torques/est_tau_h_right", "torques/tau_b_right"),
+    ),
+)
+WALKER_TAB = "Walker"
+# Constants drawn once however many walkers a recording holds.
+_SHARED_ENTITIES = ("comfort/T_d",)
+
+
+def place(entity: str, prefix: str) -> str:
+    """``entity`` of a walker named ``prefix`` in a recording of several: ``brakes/left`` ->
+    ``brakes/<prefix>/left``, ``world/walker`` -> ``world/<prefix>/walker``; unchanged for ''."""
+    if not prefix:
+        return entity
+    head, _, tail = entity.partition("/")
+    return f"{head}/{_entity_name(prefix)}/{tail}" if tail else f"{head}/{_entity_name(prefix)}"
+
+
+def _pack(
+    title: str, entities: Sequence[str], prefixes: Sequence[str]
+) -> list[tuple[str, list[str]]]:
+    """Views of ``title`` plotting ``entities`` for each prefix, at most MAX_LEGEND_SERIES
+    series each; a split view is titled with the series it shows."""
+    per_entity = [
+        (e, [place(e, p) for p in (prefixes[:1] if e in _SHARED_ENTITIES else prefixes)])
+        for e in entities
+    ]
+    packs: list[list[tuple[str, list[str]]]] = []
+    for entity, paths in per_entity:
+        for start in range(0, len(paths), MAX_LEGEND_SERIES):
+            part = paths[start : start + MAX_LEGEND_SERIES]
+            last = packs[-1] if packs else None
+            if last is not None and sum(len(p) for _, p in last) + len(part) <= MAX_LEGEND_SERIES:
+                last.append((entity, part))
+            else:
+                packs.append([(entity, part)])
+    if len(packs) == 1:
+        return [(title, packs[0][0][1] + [p for _, ps in packs[0][1:] for p in ps])]
+    return [
+        (
+            f"{title}: {', '.join(dict.fromkeys(e.rsplit('/', 1)[-1] for e, _ in pack))}",
+            [p for _, ps in pack for p in ps],
+        )
+        for pack in packs
+    ]
+
+
+def series_views(
+    columns: Sequence[str] = (),
+    controller: str = "",
+    prefixes: Sequence[str] = ("",),
+    extra: Sequence[tuple[str, Sequence[str]]] = (),
+) -> list[tuple[str, str, list[str]]]:
+    """The time-series views of a recording as (tab, title, entity paths): ``extra`` panels
+    (entity paths as they are) and the fixed panels in the tab ``Walker``, the estimates without
+    a truth to sit beside (``estimates/``) in ``Estimates``, the controller's diagnostics in
+    ``Controller``; none with more than MAX_LEGEND_SERIES series.
+
+    ``columns`` are the recorded series' columns (``est_*`` and ``ctrl_*`` decide the dynamic
+    panels); ``prefixes`` the walkers' entity prefixes (``place``), one for a single run.
+    """
+    views: list[tuple[str, str, list[str]]] = []
+    for title, paths in extra:
+        for start in range(0, len(paths), MAX_LEGEND_SERIES):
+            views.append((WALKER_TAB, title, list(paths[start : start + MAX_LEGEND_SERIES])))
+    for title, entities in _PANELS:
+        views += [(WALKER_TAB, *view) for view in _pack(title, entities, prefixes)]
+    others = [
+        _estimate_series(k).entity
+        for k in dict.fromkeys(columns)
+        if k.startswith(EST_PREFIX) and _estimate_series(k).entity.startswith("estimates/")
+    ]
+    if others:
+        views += [("Estimates", *view) for view in _pack("Other estimates", others, prefixes)]
+    diagnostics = [
+        f"controller/{_entity_name(k.removeprefix(DIAGNOSTIC_PREFIX))}"
+        for k in dict.fromkeys(columns)
+        if k.startswith(DIAGNOSTIC_PREFIX)
+    ]
+    if diagnostics:
+        title = f"Controller {controller}".strip()
+        views += [("Controller", *view) for view in _pack(title, diagnostics, prefixes)]
+    return views
+
+
 def default_blueprint(
-    estimates_plot: bool = False, path_xy: np.ndarray | None = None, controller: str = ""
+    path_xy: np.ndarray | None = None,
+    controller: str = "",
+    columns: Sequence[str] = (),
+    prefixes: Sequence[str] = ("",),
+    extra: Sequence[tuple[str, Sequence[str]]] = (),
 ) -> rrb.Blueprint:
-    """The layout a recording opens with: the world beside a column of time series.
+    """The layout a recording opens with: the world beside tabs of time-series grids
+    (:func:`series_views`: at most MAX_LEGEND_SERIES series per plot, so that no legend hides
+    its plot or cuts its list short), every legend in the plot's top-left corner.
 
     With ``path_xy`` the 3D camera starts above and behind the path's centre, looking at it from
-    a distance that shows the whole path (the viewer's own default frames the origin). The last
-    plot is the controller's diagnostics, titled with its name.
+    a distance that shows the whole path (the viewer's own default frames the origin).
     """
-    plots = [rrb.TimeSeriesView(origin=origin, name=name) for origin, name in _PLOTS]
-    plots.append(rrb.TimeSeriesView(origin="controller", name=f"Controller {controller}".strip()))
-    if estimates_plot:
-        plots.append(rrb.TimeSeriesView(origin="estimates", name="Other estimates"))
+    tabs: dict[str, list[rrb.TimeSeriesView]] = {}
+    for tab, name, paths in series_views(columns, controller, prefixes, extra):
+        tabs.setdefault(tab, []).append(
+            rrb.TimeSeriesView(
+                origin="/",
+                contents=[f"+ /{path}" for path in paths],
+                name=name,
+                plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True),
+            )
+        )
+    order = sorted(tabs, key=lambda tab: tab != WALKER_TAB)  # the walker's tab first, open
+    plots = [rrb.Grid(*tabs[tab], grid_columns=2, name=tab) for tab in order]
     eye = None
     if path_xy is not None and len(path_xy):
         lo, hi = path_xy.min(axis=0), path_xy.max(axis=0)
@@ -254,7 +377,7 @@ def default_blueprint(
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="World", eye_controls=eye),
-            rrb.Vertical(*plots),
+            rrb.Tabs(*plots, active_tab=0),
             column_shares=[3, 2],
         ),
         collapse_panels=True,
@@ -285,6 +408,16 @@ class Recorder:
         pose_rate: rate of the 3D poses and handle arrows [Hz].
         trail_rate: rate of the travelled-path strip [Hz]; each sample repeats the whole strip.
         chunk_ticks: ticks gathered before they are sent and flushed (``close`` sends the rest).
+        entity_prefix: the walker's name in a recording of several (``place``: its entities
+            are ``world/<prefix>/walker``, ``brakes/<prefix>/left``, ..., its series named
+            ``<prefix> left``); '' for a recording of one run.
+        stream: a recording stream another owner opened, saves and closes (then ``out_file``
+            is None, no ``spawn``, and the owner sends the blueprint); None opens its own.
+        run_index: the walker's index in a recording of several: its colours (0: the plain
+            ones, 1 and up lighter) and its trail's.
+
+    The blueprint (``default_blueprint``) of a stream the Recorder opens is sent with the first
+    block, when the columns (estimates, the controller's diagnostics) are known.
     """
 
     def __init__(
@@ -302,6 +435,9 @@ class Recorder:
         pose_rate: float = 30.0,
         trail_rate: float = 5.0,
         chunk_ticks: int = RECORDING_CHUNK_TICKS,
+        entity_prefix: str = "",
+        stream: rr.RecordingStream | None = None,
+        run_index: int = 0,
     ) -> None:
         path_xy = np.asarray(path_xy, dtype=float)
         if path_xy.ndim != 2 or path_xy.shape[1] != 2 or len(path_xy) < 2:
@@ -316,9 +452,19 @@ class Recorder:
         bad = [k for k in estimate_keys if not k.startswith(EST_PREFIX) or k == EST_PREFIX]
         if bad:
             raise ValueError(f"estimate keys must look like '{EST_PREFIX}<series>', got {bad}")
-        if out_file is None and not spawn:
+        if stream is not None and (out_file is not None or spawn):
+            raise ValueError("a shared stream records to its owner's sinks: no out_file, no spawn")
+        if out_file is None and not spawn and stream is None:
             raise ValueError("nothing to record to: give out_file, spawn=True, or both")
+        if run_index < 0:
+            raise ValueError(f"run_index must be >= 0, got {run_index!r}")
 
+        self._prefix = entity_prefix
+        self._trail_color = TRAIL_COLORS[run_index % len(TRAIL_COLORS)]
+        self._run_index = run_index
+        self._owns_stream = stream is None
+        self._blueprint_args = (np.asarray(path_xy, float), controller)
+        self._blueprint_sent = not self._owns_stream
         self._T_d = float(T_d)
         self._spawn = spawn
         self._pose_period = 1.0 / pose_rate
@@ -343,13 +489,12 @@ class Recorder:
         self._handles = geometry.handles
 
         declared = [_estimate_series(k) for k in dict.fromkeys(estimate_keys)]
-        blueprint = default_blueprint(
-            any(s.entity.startswith("estimates/") for s in declared),
-            np.asarray(path_xy, float),
-            controller,
+        self._rec = (
+            stream if stream is not None else rr.RecordingStream(APP_ID, recording_id=recording_id)
         )
-        self._rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-        if spawn:
+        if stream is not None:
+            pass
+        elif spawn:
             # rr.spawn searches PATH for the viewer; prefer the one installed beside this Python
             # (an un-activated venv has it there but not on PATH).
             viewer = Path(sys.executable).with_name("rerun")
@@ -359,16 +504,16 @@ class Recorder:
                 executable_path=str(viewer) if viewer.is_file() else None,
                 recording=self._rec,
             )
-        if out_file is None:
-            self._rec.connect_grpc(VIEWER_URL, default_blueprint=blueprint)
+        if stream is not None:
+            pass
+        elif out_file is None:
+            self._rec.connect_grpc(VIEWER_URL)
         elif spawn:
-            self._rec.set_sinks(
-                rr.GrpcSink(VIEWER_URL), rr.FileSink(Path(out_file)), default_blueprint=blueprint
-            )
+            self._rec.set_sinks(rr.GrpcSink(VIEWER_URL), rr.FileSink(Path(out_file)))
         else:
-            self._rec.save(Path(out_file), default_blueprint=blueprint)
+            self._rec.save(Path(out_file))
 
-        log = self._rec.log
+        log = self._log
         log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         path3 = np.column_stack((path_xy, np.full(len(path_xy), PATH_HEIGHT)))
         log("world/path", rr.LineStrips3D([path3], colors=[OTHER], radii=[0.01]), static=True)
@@ -379,6 +524,13 @@ class Recorder:
         )
         for shape in geometry.shapes:
             log(f"world/walker/geometry/{_entity_name(shape.name)}", _archetype(shape), static=True)
+        if entity_prefix:
+            top = float(max(self._handles[:, 2].max(), 0.0)) + 0.15
+            log(
+                "world/walker/label",
+                rr.Points3D([[0.0, 0.0, top]], labels=[entity_prefix], colors=[self._trail_color]),
+                static=True,
+            )
         log(
             "world/walker/handles",
             rr.Arrows3D.from_fields(origins=self._handles, colors=[LEFT, RIGHT], radii=[0.01]),
@@ -387,7 +539,8 @@ class Recorder:
         log("world/target", rr.Points3D.from_fields(colors=[OTHER], radii=[0.03]), static=True)
         for series in _SCALARS:
             self._style(series)
-        self._style(_Series("comfort/T_d", "", "T_d", NEUTRAL))
+        if self._owns_stream or run_index == 0:
+            self._style(_Series("comfort/T_d", "", "T_d", NEUTRAL))
         for series in declared:
             self._estimates[series.column] = series
             self._style(series)
@@ -404,10 +557,21 @@ class Recorder:
         color = _DIAGNOSTIC_COLORS[len(self._diagnostics) % len(_DIAGNOSTIC_COLORS)]
         return _Series(f"controller/{_entity_name(name)}", key, name, color)
 
+    def _log(self, entity: str, data: rr.AsComponents, static: bool = False) -> None:
+        """Log at this walker's ``entity`` (``place``d under its prefix)."""
+        if entity in ("world", "world/path", "world/tunnel"):
+            if self._owns_stream or self._run_index == 0:  # shared by the walkers
+                self._rec.log(entity, data, static=static)
+            return
+        self._rec.log(place(entity, self._prefix), data, static=static)
+
+    def _send_columns(self, entity: str, **kwargs: Any) -> None:
+        self._rec.send_columns(place(entity, self._prefix), **kwargs)
+
     def _style(self, series: _Series) -> None:
-        self._rec.log(
-            series.entity, rr.SeriesLines(names=series.name, colors=[series.color]), static=True
-        )
+        name = f"{self._prefix} {series.name}" if self._prefix else series.name
+        color = _lighter(series.color) if self._run_index else series.color
+        self._log(series.entity, rr.SeriesLines(names=name, colors=[color]), static=True)
 
     def __enter__(self) -> Recorder:
         return self
@@ -451,6 +615,14 @@ class Recorder:
                 "or is not sorted"
             )
         self._last_t = float(t[-1])
+        if not self._blueprint_sent:
+            path_xy, controller = self._blueprint_args
+            self._rec.send_blueprint(
+                default_blueprint(path_xy, controller, list(cols)),
+                make_active=True,
+                make_default=True,
+            )
+            self._blueprint_sent = True
         self._gathered.append(cols)
         self._gathered_ticks += n
         if self._gathered_ticks >= self._chunk_ticks:
@@ -464,7 +636,7 @@ class Recorder:
         cols = {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
         t = cols["t"]
         n = len(t)
-        send = self._rec.send_columns
+        send = self._send_columns
         times = [rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))]
         for series in _SCALARS:
             send(
@@ -472,9 +644,12 @@ class Recorder:
                 indexes=times,
                 columns=rr.Scalars.columns(scalars=cols[series.column]),
             )
-        send(
-            "comfort/T_d", indexes=times, columns=rr.Scalars.columns(scalars=np.full(n, self._T_d))
-        )
+        if self._owns_stream or self._run_index == 0:  # one T_d line however many walkers
+            send(
+                "comfort/T_d",
+                indexes=times,
+                columns=rr.Scalars.columns(scalars=np.full(n, self._T_d)),
+            )
         for key in cols:
             if key.startswith(EST_PREFIX):
                 known = self._estimates.get(key)
@@ -503,7 +678,7 @@ class Recorder:
             return
         m = len(idx)
         times = [rr.TimeColumn(TIMELINE, duration=_nanoseconds(t[idx]))]
-        send = self._rec.send_columns
+        send = self._send_columns
         send(
             "world/walker",
             indexes=times,
@@ -555,11 +730,13 @@ class Recorder:
         self._trail_last = new[-1:]
         entity = f"world/trajectory/{self._trail_blocks:05d}"
         self._trail_blocks += 1
-        self._rec.log(
-            entity, rr.LineStrips3D.from_fields(colors=[ACCENT], radii=[0.008]), static=True
+        self._log(
+            entity,
+            rr.LineStrips3D.from_fields(colors=[self._trail_color], radii=[0.008]),
+            static=True,
         )
         strips = [points[: head + k + 1] for k in range(len(idx))]
-        self._rec.send_columns(
+        self._send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, duration=_nanoseconds(t[idx]))],
             columns=rr.LineStrips3D.columns(strips=strips),
@@ -572,8 +749,72 @@ class Recorder:
             return
         self._closed = True
         self._send()
+        if not self._owns_stream:  # the owner flushes and closes the shared stream
+            return
+        if not self._blueprint_sent:  # a run without a single tick: the layout all the same
+            path_xy, controller = self._blueprint_args
+            self._rec.send_blueprint(default_blueprint(path_xy, controller), make_active=True)
         self._flush()
         self._rec.disconnect()
+
+
+def record_runs(
+    out_file: str | Path,
+    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]],
+    *,
+    recording_id: str,
+    path_xy: np.ndarray,
+    T_d: float,
+    model: mujoco.MjModel,
+    controller: str = "",
+    extra: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+) -> Path:
+    """One recording of several runs of one path: each run's walker, trail and series under its
+    label (``place``: ``world/<label>/walker``, ``brakes/<label>/left``), all walkers in the same
+    3D view and each quantity's series of every run in the same plot.
+
+    ``runs`` are (label, series) with the columns :class:`Recorder` takes (a ``RunResult``'s
+    series); ``extra`` maps further entity paths to (t [s], values), plotted under their first
+    path component (e.g. ``difference/position_m``). Returns ``out_file``.
+    """
+    labels = [label for label, _ in runs]
+    if not labels or len({_entity_name(label) for label in labels}) != len(labels):
+        raise ValueError(f"the runs need distinct labels, got {labels}")
+    out = Path(out_file)
+    stream = rr.RecordingStream(APP_ID, recording_id=recording_id)
+    stream.save(out)
+    columns: dict[str, None] = {}
+    for k, (label, series) in enumerate(runs):
+        recorder = Recorder(
+            None, recording_id=recording_id, path_xy=path_xy, T_d=T_d, model=model,
+            controller=controller, entity_prefix=label, stream=stream, run_index=k,
+        )  # fmt: skip
+        n = len(series["t"])
+        for start in range(0, max(n, 1), RECORDING_CHUNK_TICKS):
+            recorder.log_block(
+                {key: v[start : start + RECORDING_CHUNK_TICKS] for key, v in series.items()}
+            )
+        recorder.close()
+        columns.update(dict.fromkeys(series))
+    panels: dict[str, list[str]] = {}
+    for entity, (t, values) in (extra or {}).items():
+        stream.log(entity, rr.SeriesLines(names=entity.rsplit("/", 1)[-1]), static=True)
+        stream.send_columns(
+            entity,
+            indexes=[rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))],
+            columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+        )
+        panels.setdefault(entity.split("/", 1)[0], []).append(entity)
+    stream.send_blueprint(
+        default_blueprint(
+            np.asarray(path_xy, float), controller, list(columns), labels, list(panels.items())
+        ),
+        make_active=True,
+        make_default=True,
+    )
+    stream.flush(timeout_sec=1e38)
+    stream.disconnect()
+    return out
 
 
 def _column_of(entity: str) -> str | None:
@@ -593,7 +834,7 @@ def _column_of(entity: str) -> str | None:
     return None
 
 
-def read_recording(path: str | Path) -> dict[str, np.ndarray]:
+def read_recording(path: str | Path, prefix: str = "") -> dict[str, np.ndarray]:
     """The per-tick scalar series of a ``recording.rrd`` back as arrays, by column name.
 
     Returns ``t`` [s] and every column the recording plots every tick (brake levels, V, l,
@@ -603,7 +844,8 @@ def read_recording(path: str | Path) -> dict[str, np.ndarray]:
     and is not returned. A recording without its footer (a run that was killed) is read up to
     its last complete block. Rows of a column that the recording lacks for some ticks are not
     filled: every returned column has the length of its own ticks, and ``t`` is that of the
-    brake levels.
+    brake levels. ``prefix``: the walker of that label in a recording of several
+    (:func:`record_runs`).
     """
     import pyarrow as pa
     from rerun.chunk import RrdReader
@@ -616,7 +858,14 @@ def read_recording(path: str | Path) -> dict[str, np.ndarray]:
     for chunk in chunks:
         if chunk.is_static:
             continue
-        column = _column_of(chunk.entity_path.lstrip("/"))
+        entity = chunk.entity_path.lstrip("/")
+        if prefix:
+            head, _, rest = entity.partition("/")
+            label, _, tail = rest.partition("/")
+            if label != _entity_name(prefix):
+                continue
+            entity = f"{head}/{tail}"
+        column = _column_of(entity)
         if column is None:
             continue
         batch = chunk.to_record_batch()

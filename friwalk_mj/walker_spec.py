@@ -30,6 +30,11 @@ MAX_PAYLOAD = 100.0
 MAX_SLOPE = 0.3
 # Payload positions within a rollator's footprint [m].
 PAYLOAD_REACH = 1.0
+# Caster trail [m]: from 0 (the swivel axis through the wheel's hub: no aligning moment) to
+# two caster-wheel radii (0.15 m for the packaged 0.075 m casters), beyond which the fork is a
+# trailer arm, not a caster. Rollator casters trail 2 to 6 cm. A negative trail (the wheel ahead
+# of its swivel) is unstable and is refused.
+MAX_CASTER_TRAIL = 0.15
 
 
 @dataclass(frozen=True)
@@ -50,11 +55,15 @@ class WalkerSpec:
             (downhill is +x) and g cos(slope) into the floor. MuJoCo: the gravity vector is
             tilted; ideal plant: the force m_body g sin(slope) on the centre of mass and its yaw
             moment about the axle mid-point.
+        caster_trail: how far each front caster's wheel hub trails its swivel axis [m]; None
+            keeps the MJCF's (0.04 m in the packaged walker). MuJoCo only (the ideal plant has no
+            casters), but the caster wheels' mass moves with it, so both plants' centre of mass
+            and yaw inertia follow (``friwalk_mj.model.walker_params``).
 
     Raises:
         InvalidParameter: naming the field, for a value outside its range (payload in
-            [0, 100] kg within 1 m of the axle, friction in (0, 10], |slope| <= 0.3 rad) or a
-            model file that does not exist.
+            [0, 100] kg within 1 m of the axle, friction in (0, 10], |slope| <= 0.3 rad,
+            caster trail in [0, 0.15] m) or a model file that does not exist.
     """
 
     model: str = PACKAGED_MODEL
@@ -63,6 +72,7 @@ class WalkerSpec:
     payload_z: float = 0.35
     floor_friction: float = 1.0
     slope: float = 0.0
+    caster_trail: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, str) or not self.model:
@@ -80,6 +90,8 @@ class WalkerSpec:
                 f"walker.floor_friction must lie in (0, 10], got {self.floor_friction!r}"
             )
         in_range("walker", "slope", self.slope, -MAX_SLOPE, MAX_SLOPE, "rad")
+        if self.caster_trail is not None:
+            in_range("walker", "caster_trail", self.caster_trail, 0.0, MAX_CASTER_TRAIL, "m")
 
     @property
     def scene(self) -> Path:
@@ -94,8 +106,9 @@ class WalkerSpec:
     @property
     def nominal(self) -> WalkerSpec:
         """The same walker without payload, on a level dry floor: what its on-board computer
-        assumes (it knows its own frame, not what is in its basket or the floor)."""
-        return WalkerSpec(model=self.model)
+        assumes (it knows its own frame, casters included, not what is in its basket or the
+        floor)."""
+        return WalkerSpec(model=self.model, caster_trail=self.caster_trail)
 
 
 def with_payload(params: WalkerParams, walker: WalkerSpec) -> WalkerParams:

@@ -10,6 +10,7 @@ import pytest
 
 from friwalk_mj import model as names
 from friwalk_mj.controllers.brakes import FrictionBrake
+from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.model import (
     home_data,
     load_model,
@@ -243,3 +244,31 @@ def test_slope_tilts_mujoco_gravity() -> None:
         model.opt.gravity, (GRAVITY * math.sin(0.1), 0.0, -GRAVITY * math.cos(0.1)), rtol=1e-15
     )
     assert walker.gravity == pytest.approx(tuple(model.opt.gravity), rel=1e-15)
+
+
+def test_caster_trail_moves_the_caster_hubs_and_both_plants_follow_the_mass() -> None:
+    from friwalk_mj.model import CASTER_SWIVEL_JOINT_LEFT, CASTER_WHEEL_BODY_LEFT
+
+    packaged = walker_params(WalkerSpec())
+    assert walker_params(WalkerSpec(caster_trail=0.04)) == packaged  # the MJCF's own trail
+    for trail in (0.0, 0.1):
+        spec = WalkerSpec(caster_trail=trail)
+        model = load_model(spec.scene, spec)
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        swivel = model.joint(CASTER_SWIVEL_JOINT_LEFT)
+        axis_x = data.xanchor[swivel.id][0]
+        hub_x = data.xpos[model.body(CASTER_WHEEL_BODY_LEFT).id][0]
+        assert axis_x - hub_x == pytest.approx(trail, abs=1e-12)
+        # The caster wheel moves with the hub and its fork's centre by half as much: the centre
+        # of mass moves 2 (m_c + m_f / 2)(0.04 - trail) / m ahead, as the ideal plant (same
+        # reader) is told too.
+        params = walker_params(spec)
+        m_c = float(model.body(CASTER_WHEEL_BODY_LEFT).mass[0])
+        m_f = float(model.body(names.CASTER_FORK_BODY_LEFT).mass[0])
+        expected = packaged.a + 2 * (m_c + m_f / 2) * (0.04 - trail) / packaged.m_body
+        assert params.a == pytest.approx(expected, rel=1e-9)
+        assert WalkerSpec(caster_trail=trail).nominal.caster_trail == trail  # its own frame
+    for bad in (-0.01, 0.2, float("nan")):
+        with pytest.raises(InvalidParameter, match=r"walker\.caster_trail"):
+            WalkerSpec(caster_trail=bad)
