@@ -283,6 +283,10 @@ class ClosedLoop:
                         est_payload_mass=est.payload_mass,
                         est_payload_x=est.payload_x,
                         est_slope=est.slope,
+                        wheel_angle_left=truth.wheel_angle_left,
+                        wheel_angle_right=truth.wheel_angle_right,
+                        caster_swivel_left=truth.caster_swivel_left,
+                        caster_swivel_right=truth.caster_swivel_right,
                     ),
                     tick.diagnostics,
                 )

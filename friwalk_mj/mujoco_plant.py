@@ -280,6 +280,10 @@ class MujocoPlant:
         self._root_qpos = root.qpos  # x, y, z, qw, qx, qy, qz (world)
         self._chassis_xmat = d.xmat[self._chassis]
         self._root_qvel = root.qvel  # world linear velocity, then body-frame angular velocity
+        self._swivels = tuple(
+            d.joint(name).qpos
+            for name in (names.CASTER_SWIVEL_JOINT_LEFT, names.CASTER_SWIVEL_JOINT_RIGHT)
+        )
         self._wrench = d.xfrc_applied[self._chassis]
         for site in self._handle_sites:
             if m.site_bodyid[site] != self._chassis:
@@ -530,4 +534,6 @@ class MujocoPlant:
             lateral_slip=-s * v_x + c * v_y,
             slip_left=slips[0],
             slip_right=slips[1],
+            caster_swivel_left=float(self._swivels[0][0]),
+            caster_swivel_right=float(self._swivels[1][0]),
         )

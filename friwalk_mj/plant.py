@@ -85,6 +85,9 @@ class GroundTruth(NamedTuple):
         slip_left, slip_right: speed of each rear wheel's contact point over the floor, the
             wheel's material point under its hub [m/s] (tangential; zero for a wheel that
             rolls without slipping, so always zero in the ideal plant).
+        caster_swivel_left, caster_swivel_right: each front caster's swivel angle about its
+            vertical axis, 0 with the wheel trailing straight behind, > 0 turned left [rad]
+            (always zero in the ideal plant, which has no casters).
     """
 
     t: float
@@ -104,6 +107,8 @@ class GroundTruth(NamedTuple):
     lateral_slip: float = 0.0
     slip_left: float = 0.0
     slip_right: float = 0.0
+    caster_swivel_left: float = 0.0
+    caster_swivel_right: float = 0.0
 
 
 @runtime_checkable

@@ -10,6 +10,9 @@ Entity tree (timeline ``sim_time``, a duration in seconds):
     world/target               a controller's virtual target (its diagnostic ``target_s``, on the path)
     world/walker               Transform3D of the walker body: (x, y, z0), yaw theta, at ``pose_rate``
     world/walker/geometry/...  static: the geoms of the walker body and its descendants, in its frame
+    world/walker/<part>/...    Transform3D of each moving part (rear wheels on their axles, caster
+                               forks on their swivels, from the columns wheel_angle_* and
+                               caster_swivel_*) at ``pose_rate``, its geoms under it, in its frame
     world/walker/handles       Arrows3D: the forward handle forces at the handles [0.01 m/N]
     brakes/  comfort/  errors/  wheels/  torques/    scalar series, every tick
     controller/<name>          the controller's diagnostics (columns ``ctrl_<name>``), every tick
@@ -42,7 +45,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from friwalk_mj.controllers.validation import InvalidParameter
-from friwalk_mj.geometry import Shape, walker_geometry
+from friwalk_mj.geometry import PARTS, Shape, walker_geometry
 from friwalk_mj.records import DIAGNOSTIC_PREFIX
 
 if TYPE_CHECKING:
@@ -111,6 +114,8 @@ _POSE_KEYS = ("t", "x", "y", "theta", "force_left", "force_right")
 CONTROLLER_TARGET = DIAGNOSTIC_PREFIX + "target_s"
 _DIAGNOSTIC_COLORS: tuple[Color, ...] = (LEFT, RIGHT, OTHER, ACCENT, NEUTRAL, (148, 103, 189))
 REQUIRED_KEYS: tuple[str, ...] = tuple(dict.fromkeys((*_POSE_KEYS, *(s.column for s in _SCALARS))))
+# Columns that turn the walker's moving parts in the 3D view when a block has them.
+PART_KEYS: tuple[str, ...] = tuple(PARTS.values())
 EST_PREFIX = "est_"
 
 
@@ -186,6 +191,23 @@ def _yaw_quaternions(theta: np.ndarray) -> np.ndarray:
     q[:, 2] = np.sin(0.5 * theta)
     q[:, 3] = np.cos(0.5 * theta)
     return q
+
+
+def _turned(q0: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """q0 * q(axis, angle): a frame q0 (x, y, z, w) turned by each ``angle`` [rad] about
+    ``axis`` (unit, in its own frame), shape (N, 4)."""
+    half = 0.5 * np.asarray(angle, dtype=float)
+    qa = np.column_stack((np.outer(np.sin(half), axis), np.cos(half)))  # (x, y, z, w)
+    x0, y0, z0, w0 = q0
+    x1, y1, z1, w1 = qa.T
+    return np.column_stack(
+        (
+            w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1,
+            w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1,
+            w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1,
+            w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1,
+        )
+    )
 
 
 def _decimate(t: np.ndarray, period: float, last_bin: int) -> tuple[np.ndarray, int]:
@@ -487,6 +509,12 @@ class Recorder:
         geometry = walker_geometry(model, walker_body)
         self._z0 = geometry.z0
         self._handles = geometry.handles
+        self._parts = geometry.parts
+        self._part_paths: dict[str, str] = {"": "world/walker"}
+        for part in geometry.parts:  # parents before children
+            self._part_paths[part.name] = (
+                f"{self._part_paths[part.parent]}/{_entity_name(part.name)}"
+            )
 
         declared = [_estimate_series(k) for k in dict.fromkeys(estimate_keys)]
         self._rec = (
@@ -523,7 +551,8 @@ class Recorder:
             static=True,
         )
         for shape in geometry.shapes:
-            log(f"world/walker/geometry/{_entity_name(shape.name)}", _archetype(shape), static=True)
+            where = self._part_paths.get(shape.part, "world/walker")
+            log(f"{where}/geometry/{_entity_name(shape.name)}", _archetype(shape), static=True)
         if entity_prefix:
             top = float(max(self._handles[:, 2].max(), 0.0)) + 0.15
             log(
@@ -600,7 +629,11 @@ class Recorder:
         n = len(t)
         cols = {}
         for key, value in block.items():
-            if key in REQUIRED_KEYS or key.startswith((EST_PREFIX, DIAGNOSTIC_PREFIX)):
+            if (
+                key in REQUIRED_KEYS
+                or key in PART_KEYS
+                or key.startswith((EST_PREFIX, DIAGNOSTIC_PREFIX))
+            ):
                 arr = np.asarray(value, dtype=float)
                 if arr.shape != (n,):
                     raise ValueError(f"column {key!r} has shape {arr.shape}, expected ({n},)")
@@ -687,6 +720,16 @@ class Recorder:
                 quaternion=_yaw_quaternions(theta),
             ),
         )
+        for part in self._parts:  # the wheels turn and the casters swivel (zero when not given)
+            angle = np.nan_to_num(cols[part.column][idx]) if part.column in cols else np.zeros(m)
+            send(
+                self._part_paths[part.name],
+                indexes=times,
+                columns=rr.Transform3D.columns(
+                    translation=np.tile(part.position, (m, 1)),
+                    quaternion=_turned(part.quaternion, part.axis, angle),
+                ),
+            )
         forces = np.nan_to_num(np.column_stack((cols["force_left"][idx], cols["force_right"][idx])))
         vectors = np.zeros((m, 2, 3))
         vectors[:, :, 0] = FORCE_SCALE * forces

@@ -120,6 +120,16 @@ class TickRecord(NamedTuple):
     """That payload's position ahead of the rear axle [m]."""
     est_slope: float = 0.0
     """The floor inclination the estimator finds, whatever its direction [rad]."""
+    wheel_angle_left: float = 0.0
+    """Left rear wheel angle about its axle, from 0 at the start [rad] (truth; the ideal plant
+    integrates it from the wheel speed)."""
+    wheel_angle_right: float = 0.0
+    """Right rear wheel angle about its axle, from 0 at the start [rad] (truth)."""
+    caster_swivel_left: float = 0.0
+    """Left front caster's swivel angle, 0 trailing straight behind its axis, > 0 turned left
+    [rad] (truth; always 0 in the ideal plant, which has no casters)."""
+    caster_swivel_right: float = 0.0
+    """Right front caster's swivel angle [rad] (truth; always 0 in the ideal plant)."""
 
 
 SERIES_KEYS: tuple[str, ...] = TickRecord._fields

@@ -6,7 +6,6 @@ from pathlib import Path
 
 from rerun.chunk import RrdReader
 
-
 WANTED = ("ViewBlueprint:display_name", "ViewContents:query", "PlotLegend:visible")
 
 

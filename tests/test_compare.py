@@ -14,7 +14,7 @@ from rrd_blueprint import blueprint_views, scalar_entities
 from friwalk_mj import load_run, scenarios
 from friwalk_mj.cli import main
 from friwalk_mj.compare import compare, run_labels, runs_to_compare
-from friwalk_mj.recording import MAX_LEGEND_SERIES, read_recording
+from friwalk_mj.recording import read_recording
 from friwalk_mj.scenarios import ScenarioError
 
 

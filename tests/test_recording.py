@@ -274,3 +274,79 @@ def test_the_tunnel_is_drawn_beside_the_path(tmp_path: Path, model: mujoco.MjMod
     inner, outer = tunnel_edges(circle, 0.5)
     np.testing.assert_allclose(np.hypot(inner[:, 0], inner[:, 1]), 2.0, rtol=1e-3)
     np.testing.assert_allclose(np.hypot(outer[:, 0], outer[:, 1]), 4.0, rtol=1e-3)
+
+
+def test_the_wheels_turn_and_the_casters_swivel_in_the_3d_view(tmp_path: Path) -> None:
+    from friwalk_mj import scenarios
+    from friwalk_mj.assembly import simulate
+    from friwalk_mj.geometry import walker_geometry
+    from friwalk_mj.model import reference_model
+
+    scenario = scenarios.with_overrides(scenarios.get("paper-cooperative"), ["duration=2"])
+    run = simulate(scenario).series
+    # A walker turning onto its path: the wheels roll, the casters swing out of line.
+    assert np.ptp(run["wheel_angle_left"]) > 1.0 and np.ptp(run["caster_swivel_left"]) > 0.05
+    ideal = simulate(scenarios.with_overrides(scenario, ["plant=unicycle"])).series
+    assert np.ptp(ideal["wheel_angle_right"]) > 1.0 and not np.any(ideal["caster_swivel_left"])
+    out = tmp_path / "run.rrd"
+    model = reference_model()
+    rec = Recorder(out, recording_id="t", path_xy=PATH_XY, T_d=0.5, model=model)
+    rec.log_block(run)
+    rec.close()
+    parts = {part.name: part for part in walker_geometry(model).parts}
+    assert set(parts) == {"rear_wheel_left", "rear_wheel_right", "caster_fork_left",
+                          "caster_fork_right"}  # fmt: skip
+    chunks = RrdReader(out).stream().to_chunks()
+    paths = {c.entity_path for c in chunks}
+    # Each part's geoms hang under it (the caster wheel under its fork), in its frame.
+    assert any(p.startswith("/world/walker/rear_wheel_left/geometry/") for p in paths)
+    assert any(p.startswith("/world/walker/caster_fork_right/geometry/") for p in paths)
+    for name, column in (("rear_wheel_left", "wheel_angle_left"),
+                         ("caster_fork_right", "caster_swivel_right")):  # fmt: skip
+        (batch,) = temporal(out, f"/world/walker/{name}")
+        t = 1e-9 * batch.column("sim_time").cast(pa.int64()).to_numpy()
+        q = np.array(batch.column("Transform3D:quaternion").flatten().to_pylist(), float)
+        q = q.reshape(-1, 4)
+        part = parts[name]
+        # q = q0 * q(axis, angle): undo q0, read the angle about the axis back.
+        x0, y0, z0, w0 = part.quaternion
+        inv = np.array([-x0, -y0, -z0, w0])
+        rel = np.array([_mul(inv, row) for row in q])
+        angle = 2 * np.arctan2(rel[:, :3] @ part.axis, rel[:, 3])
+        expected = np.interp(t, run["t"], run[column])
+        np.testing.assert_allclose(np.unwrap(angle), np.unwrap(expected), atol=1e-6)
+
+
+def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Quaternion product a b, both (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ])  # fmt: skip
+
+
+def test_no_legend_of_a_run_lists_more_series_than_fit_and_every_series_has_a_plot(
+    tmp_path: Path,
+) -> None:
+    from rrd_blueprint import blueprint_views, scalar_entities
+
+    import friwalk_mj
+    from friwalk_mj import scenarios
+    from friwalk_mj.recording import MAX_LEGEND_SERIES
+
+    scenario = scenarios.with_overrides(
+        scenarios.get("paper-cooperative"), ["duration=0.5", "plant=unicycle"]
+    )
+    friwalk_mj.run(scenario, tmp_path / "run")
+    rrd = tmp_path / "run" / "recording.rrd"
+    views = blueprint_views(rrd)
+    assert max(len(paths) for paths in views.values()) <= MAX_LEGEND_SERIES == 3
+    plotted = scalar_entities(rrd, scalars_only=True)
+    shown = {path for paths in views.values() for path in paths}
+    # The controller's nine diagnostics and the estimates without a truth get plots too.
+    assert "/controller/V_target" in plotted and "/estimates/slope" in plotted
+    assert plotted <= shown, sorted(plotted - shown)
