@@ -38,8 +38,10 @@ from friwalk_mj.sweep.spec import SweepError, SweepSpec, parse_grid
 PLANT_AXIS = ("plant", ("mujoco", "unicycle"))
 
 HELD = "held"
-"""1 when the run finished and completed the path (the walker held its course: not tipped over,
-not run away, not slid off, not out of time), else 0 (lost)."""
+"""1 when the run finished (the walker stayed on its wheels to the end: it did not tip over and
+the physics did not fail), 0 when it was lost (the run failed)."""
+COMPLETED = "completed"
+"""1 when the walker reached the end of the path within the scenario's duration, else 0."""
 
 
 @dataclass(frozen=True)
@@ -56,12 +58,14 @@ class Tolerance:
         return abs(delta) <= max(self.absolute, self.relative * abs(reference))
 
 
-# (metrics.json key, label, unit); HELD is computed from status and completed.
+# (metrics.json key, label, unit); HELD is computed from the status, COMPLETED counts a failed
+# run as not completed.
 FIDELITY_METRICS: tuple[tuple[str, str, str], ...] = (
     ("completion_time_s", "completion time", "s"),
     ("mean_abs_lateral_error_m", "mean |l|", "m"),
     ("max_abs_lateral_error_m", "max |l|", "m"),
     ("brake_energy_J", "brake energy", "J"),
+    (COMPLETED, "completed (1) or not (0)", ""),
     (HELD, "held (1) or lost (0)", ""),
 )
 TOLERANCES: dict[str, Tolerance] = {
@@ -88,12 +92,15 @@ TOLERANCES: dict[str, Tolerance] = {
         "20 % (or 0.5 J): the guidance brakes on the errors it sees, so energy follows the "
         "path's small differences; beyond a fifth the braking is a different one",
     ),
+    COMPLETED: Tolerance(0.0, 0.0, "any: the path walked on one plant and not on the other"),
     HELD: Tolerance(0.0, 0.0, "any: a walker lost on one plant and held on the other"),
 }
 
 
 def _metric(row: dict[str, Any], key: str) -> float | None:
     if key == HELD:
+        return float(row.get("status") == "finished")
+    if key == COMPLETED:
         return float(row.get("status") == "finished" and row.get("completed") is True)
     if row.get("status") != "finished":
         return None
@@ -249,7 +256,7 @@ def write_figure(spec: SweepSpec, pairs: Sequence[dict[str, Any]], path: Path) -
 
     grid = [(key, values) for key, values in spec.grid if key != PLANT_AXIS[0]]
     nrows, ncols = len(FIDELITY_METRICS), len(grid)
-    fig = Figure(figsize=(3.8 * ncols + 0.6, 2.4 * nrows + 0.6), layout="constrained")
+    fig = Figure(figsize=(max(7.0, 3.8 * ncols + 0.6), 2.3 * nrows + 0.6), layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False)
     for col, (key, values) in enumerate(grid):
         for row, (metric, label, unit) in enumerate(FIDELITY_METRICS):
@@ -276,7 +283,9 @@ def write_figure(spec: SweepSpec, pairs: Sequence[dict[str, Any]], path: Path) -
                 ax.set_ylabel(f"Δ {label}" + (f" [{unit}]" if unit else ""), fontsize="small")
             ax.grid(alpha=0.3)
     fig.suptitle(
-        f"{spec.scenario}: MuJoCo minus unicycle, {spec.seeds} seed(s) per point (grey: tolerance)"
+        f"{spec.scenario}: MuJoCo minus unicycle, {spec.seeds} seed(s) per point "
+        "(dots: seeds, line: median, grey: tolerance)",
+        fontsize="medium",
     )
     fig.savefig(path, dpi=100)
 

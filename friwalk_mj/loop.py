@@ -287,6 +287,8 @@ class ClosedLoop:
                         wheel_angle_right=truth.wheel_angle_right,
                         caster_swivel_left=truth.caster_swivel_left,
                         caster_swivel_right=truth.caster_swivel_right,
+                        rear_load_left=truth.rear_load_left,
+                        rear_load_right=truth.rear_load_right,
                     ),
                     tick.diagnostics,
                 )

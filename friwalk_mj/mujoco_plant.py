@@ -280,6 +280,11 @@ class MujocoPlant:
         self._root_qpos = root.qpos  # x, y, z, qw, qx, qy, qz (world)
         self._chassis_xmat = d.xmat[self._chassis]
         self._root_qvel = root.qvel  # world linear velocity, then body-frame angular velocity
+        self._rear_geoms = (
+            ident(obj.mjOBJ_GEOM, names.REAR_WHEEL_GEOM_LEFT),
+            ident(obj.mjOBJ_GEOM, names.REAR_WHEEL_GEOM_RIGHT),
+        )
+        self._force6 = np.zeros(6)
         self._swivels = tuple(
             d.joint(name).qpos
             for name in (names.CASTER_SWIVEL_JOINT_LEFT, names.CASTER_SWIVEL_JOINT_RIGHT)
@@ -494,6 +499,7 @@ class MujocoPlant:
         w_l, w_r = float(wheels.qvel[0][0]), float(wheels.qvel[1][0])
         tau_b = self._actuation.torques(w_l, w_r)
         levels = self._driver.levels
+        loads = self._rear_loads()
         # Contact slip of each rear wheel, in the chassis frame: the hub's velocity
         # v_b + w_b x p plus the wheel's (w_b + alpha' e_y) x (-r n), n = world z in the chassis
         # frame (the floor's normal), minus its normal part.
@@ -536,4 +542,19 @@ class MujocoPlant:
             slip_right=slips[1],
             caster_swivel_left=float(self._swivels[0][0]),
             caster_swivel_right=float(self._swivels[1][0]),
+            rear_load_left=loads[0],
+            rear_load_right=loads[1],
         )
+
+    def _rear_loads(self) -> tuple[float, float]:
+        """The normal forces of the contacts on each rear wheel geom at the last physics step
+        (``mj_contactForce``: the contact frame's first row is its normal) [N]."""
+        m, d = self._model, self._data
+        loads = [0.0, 0.0]
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            for k, geom in enumerate(self._rear_geoms):
+                if geom in (contact.geom1, contact.geom2):
+                    mujoco.mj_contactForce(m, d, i, self._force6)
+                    loads[k] += float(self._force6[0])
+        return loads[0], loads[1]

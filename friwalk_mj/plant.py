@@ -88,6 +88,8 @@ class GroundTruth(NamedTuple):
         caster_swivel_left, caster_swivel_right: each front caster's swivel angle about its
             vertical axis, 0 with the wheel trailing straight behind, > 0 turned left [rad]
             (always zero in the ideal plant, which has no casters).
+        rear_load_left, rear_load_right: the floor's normal force on each rear wheel [N] (0
+            while the wheel is off the floor; NaN in the ideal plant, which has no contacts).
     """
 
     t: float
@@ -109,6 +111,8 @@ class GroundTruth(NamedTuple):
     slip_right: float = 0.0
     caster_swivel_left: float = 0.0
     caster_swivel_right: float = 0.0
+    rear_load_left: float = math.nan
+    rear_load_right: float = math.nan
 
 
 @runtime_checkable

@@ -98,6 +98,8 @@ _SCALARS: tuple[_Series, ...] = (
     _Series("errors/lateral_slip", "lateral_slip", "lateral slip [m/s]", NEUTRAL),
     _Series("wheels/speed_left", "wheel_speed_left", "left [rad/s]", LEFT),
     _Series("wheels/speed_right", "wheel_speed_right", "right [rad/s]", RIGHT),
+    _Series("wheels/load_left", "rear_load_left", "left load [N]", LEFT),
+    _Series("wheels/load_right", "rear_load_right", "right load [N]", RIGHT),
     _Series("torques/tau_h_left", "tau_h_left", "human left [N m]", LEFT),
     _Series("torques/tau_h_right", "tau_h_right", "human right [N m]", RIGHT),
     _Series("torques/tau_b_left", "tau_b_left", "brake left [N m]", (23, 190, 207)),
@@ -273,6 +275,7 @@ _PANELS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Lateral slip", ("errors/lateral_slip",)),
     ("Left wheel speed", ("wheels/speed_left", "wheels/est_speed_left")),
     ("Right wheel speed", ("wheels/speed_right", "wheels/est_speed_right")),
+    ("Rear wheel loads", ("wheels/load_left", "wheels/load_right")),
     ("Left wheel torques", ("torques/tau_h_left", "torques/est_tau_h_left", "torques/tau_b_left")),
     (
         "Right wheel torques",

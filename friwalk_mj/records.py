@@ -10,6 +10,7 @@ e.g. the paper controller's virtual target) come beside them as columns
 from __future__ import annotations
 
 import itertools
+import math
 from typing import NamedTuple
 
 
@@ -130,6 +131,11 @@ class TickRecord(NamedTuple):
     [rad] (truth; always 0 in the ideal plant, which has no casters)."""
     caster_swivel_right: float = 0.0
     """Right front caster's swivel angle [rad] (truth; always 0 in the ideal plant)."""
+    rear_load_left: float = math.nan
+    """The floor's normal force on the left rear wheel [N] (truth, from the last physics step;
+    0 while the wheel is off the floor; NaN in the ideal plant, which has no contacts)."""
+    rear_load_right: float = math.nan
+    """The floor's normal force on the right rear wheel [N] (truth; NaN in the ideal plant)."""
 
 
 SERIES_KEYS: tuple[str, ...] = TickRecord._fields

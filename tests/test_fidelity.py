@@ -69,8 +69,9 @@ def test_pairs_and_tolerances() -> None:
         {**base, "plant": "unicycle", "status": "finished"},
     ]
     (pair,) = pair_rows(spec, rows)
-    # A failed run is lost (held 0) and has no metric values.
+    # A failed run is lost (held 0), not completed, and has no metric values.
     assert pair["held:mujoco"] == 0.0 and pair["held:unicycle"] == 1.0 and pair["held:delta"] == -1
+    assert pair["completed:mujoco"] == 0.0 and pair["completed:unicycle"] == 1.0
     assert pair["brake_energy_J:mujoco"] is None and pair["brake_energy_J:delta"] is None
     assert pair_rows(spec, rows[:1]) == []  # an unpaired run (interrupted map) is left out
     assert Tolerance(1.0, 0.05, "").allows(2.0, 40.0) and not Tolerance(1.0, 0.05, "").allows(

@@ -399,3 +399,29 @@ def test_tipping_over_raises_physics_error(plant: MujocoPlant) -> None:
 def test_advance_rejects_non_positive_step_counts(plant: MujocoPlant) -> None:
     with pytest.raises(ValueError, match="n_steps"):
         plant.advance(0)
+
+
+def test_the_rear_wheels_carry_the_static_share_of_the_weight_at_rest() -> None:
+    """At rest on a level floor the rear wheels carry m g (L - a) / L, L the caster contacts'
+    distance ahead of the rear axle and a the centre of mass's; the ideal plant has no
+    contacts (NaN)."""
+    from friwalk_mj.model import home_data, load_model
+    from friwalk_mj.unicycle import UnicyclePlant
+    from friwalk_mj.walker_spec import GRAVITY
+
+    plant = MujocoPlant()
+    plant.reset(Pose(0.0, 0.0, 0.0))
+    plant.set_brakes(BrakeCommand(0.0, 0.0))
+    plant.apply_handle_forces(HandleForces())
+    plant.advance(50)  # 0.1 s at rest
+    truth = plant.truth()
+    model = load_model(WalkerSpec().scene, WalkerSpec())
+    data = home_data(model)
+    caster = data.geom_xpos[model.geom(names.CASTER_WHEEL_GEOM_LEFT).id][0]
+    rear = data.geom_xpos[model.geom(names.REAR_WHEEL_GEOM_LEFT).id][0]
+    com = data.subtree_com[model.body(names.CHASSIS_BODY).id][0]
+    mass = float(model.body_subtreemass[model.body(names.CHASSIS_BODY).id])
+    expected = mass * GRAVITY * (caster - com) / (caster - rear)
+    assert truth.rear_load_left + truth.rear_load_right == pytest.approx(expected, rel=2e-3)
+    assert truth.rear_load_left == pytest.approx(truth.rear_load_right, rel=1e-3)
+    assert math.isnan(UnicyclePlant(plant.params, plant.physics_step).truth().rear_load_left)
