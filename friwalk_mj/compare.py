@@ -34,6 +34,7 @@ from friwalk_mj.files import write_json, write_text
 from friwalk_mj.loop import RunResult
 from friwalk_mj.scenarios.overrides import parse_assignment, with_overrides
 from friwalk_mj.scenarios.scenario import Scenario, ScenarioError
+from friwalk_mj.sweep.spec import _get as _field
 
 COMPARED_METRICS = (
     "completion_time_s",
@@ -72,13 +73,6 @@ def _delta(a: Any, b: Any) -> float | None:
     if a is None or b is None:
         return None
     return float(a) - float(b)
-
-
-def _field(scenario: Scenario, key: str) -> Any:
-    value: Any = scenario
-    for part in key.split("."):
-        value = getattr(value, part)
-    return value
 
 
 def runs_to_compare(scenario: Scenario, against: Sequence[str] = ()) -> tuple[Scenario, Scenario]:

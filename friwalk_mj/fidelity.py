@@ -283,8 +283,8 @@ def write_figure(spec: SweepSpec, pairs: Sequence[dict[str, Any]], path: Path) -
                 ax.set_ylabel(f"Δ {label}" + (f" [{unit}]" if unit else ""), fontsize="small")
             ax.grid(alpha=0.3)
     fig.suptitle(
-        f"{spec.scenario}: MuJoCo minus unicycle, {spec.seeds} seed(s) per point "
-        "(dots: seeds, line: median, grey: tolerance)",
+        f"{spec.scenario}: MuJoCo minus unicycle\n{spec.seeds} seed(s) per point; dots: "
+        "seeds, line: median, grey: tolerance",
         fontsize="medium",
     )
     fig.savefig(path, dpi=100)
