@@ -14,8 +14,16 @@ Entity tree (timeline ``sim_time``, a duration in seconds):
                                forks on their swivels, from the columns wheel_angle_* and
                                caster_swivel_*) at ``pose_rate``, its geoms under it, in its frame
     world/walker/handles       Arrows3D: the forward handle forces at the handles [0.01 m/N]
-    brakes/  comfort/  errors/  wheels/  torques/    scalar series, every tick
+    brakes/  comfort/  errors/  wheels/  torques/    scalar series, every tick (``wheels/load_*``:
+                               the rear wheels' normal loads, NaN for the ideal plant)
     controller/<name>          the controller's diagnostics (columns ``ctrl_<name>``), every tick
+
+A recording of several runs (:func:`record_runs`, ``friwalk compare``) puts each run's entities
+under its label after the first component (:func:`place`): ``world/<label>/walker``,
+``brakes/<label>/left``, ...; the path and the tunnel are drawn once.
+
+The layout (:func:`default_blueprint`) shows every series in a plot of at most
+``MAX_LEGEND_SERIES`` series, grouped in tabs; it is sent with the first block.
 
 Estimate columns ``est_<key>`` are plotted beside the truth they estimate (``est_wheel_speed_left``
 as ``wheels/est_speed_left``); estimates of series that have no plot go under ``estimates/``.
