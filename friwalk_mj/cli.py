@@ -337,7 +337,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         f"RMS {summary['position_difference_rms_m']:.3f} m; completion {la} "
         f"{_seconds(times[la])}, {lb} {_seconds(times[lb])}"
     )
-    print(f"report in {out}/comparison.md, figure comparison.png, recording comparison.rrd")
+    recording = "" if args.no_record else ", recording comparison.rrd"
+    print(f"report in {out}/comparison.md, figure comparison.png{recording}; runs {la}/, {lb}/")
     return 0
 
 
