@@ -333,6 +333,12 @@ class LoopRun:
             est_payload_mass=est.payload_mass,
             est_payload_x=est.payload_x,
             est_slope=est.slope,
+            wheel_angle_left=truth.wheel_angle_left,
+            wheel_angle_right=truth.wheel_angle_right,
+            caster_swivel_left=truth.caster_swivel_left,
+            caster_swivel_right=truth.caster_swivel_right,
+            rear_load_left=truth.rear_load_left,
+            rear_load_right=truth.rear_load_right,
         )
         buffer.append(record, tick.diagnostics)
         if buffer.made - buffer.sent >= BLOCK_TICKS:

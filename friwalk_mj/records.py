@@ -10,6 +10,7 @@ e.g. the paper controller's virtual target) come beside them as columns
 from __future__ import annotations
 
 import itertools
+import math
 from typing import NamedTuple
 
 
@@ -120,6 +121,21 @@ class TickRecord(NamedTuple):
     """That payload's position ahead of the rear axle [m]."""
     est_slope: float = 0.0
     """The floor inclination the estimator finds, whatever its direction [rad]."""
+    wheel_angle_left: float = 0.0
+    """Left rear wheel angle about its axle, from 0 at the start [rad] (truth; the ideal plant
+    integrates it from the wheel speed)."""
+    wheel_angle_right: float = 0.0
+    """Right rear wheel angle about its axle, from 0 at the start [rad] (truth)."""
+    caster_swivel_left: float = 0.0
+    """Left front caster's swivel angle, 0 trailing straight behind its axis, > 0 turned left
+    [rad] (truth; always 0 in the ideal plant, which has no casters)."""
+    caster_swivel_right: float = 0.0
+    """Right front caster's swivel angle [rad] (truth; always 0 in the ideal plant)."""
+    rear_load_left: float = math.nan
+    """The floor's normal force on the left rear wheel [N] (truth, from the last physics step;
+    0 while the wheel is off the floor; NaN in the ideal plant, which has no contacts)."""
+    rear_load_right: float = math.nan
+    """The floor's normal force on the right rear wheel [N] (truth; NaN in the ideal plant)."""
 
 
 SERIES_KEYS: tuple[str, ...] = TickRecord._fields
