@@ -385,10 +385,33 @@ class MujocoPlant:
                 non-finite state, or a chassis tilted beyond the static tip-over angle
                 (``tip_over_angle``; the walker has fallen), naming the simulated time and what.
         """
+        t_start = self.begin_advance(n_steps)
+        m, d = self._model, self._data
+        if self._driver.instant:
+            mujoco.mj_step(m, d, nstep=n_steps)
+        else:  # the applied level changes every physics step
+            for _ in range(n_steps):
+                self._driver.step()
+                mujoco.mj_step(m, d)
+        self.end_advance(t_start)
+
+    @property
+    def lagged(self) -> bool:
+        """Whether the brakes have a lag, so that the applied level changes every physics step
+        (:meth:`brake_step` before each; else the inputs are constant over ``advance``)."""
+        return not self._driver.instant
+
+    def brake_step(self) -> None:
+        """Advance the brake lag one physics step and apply its level (lagged brakes only)."""
+        self._driver.step()
+
+    def begin_advance(self, n_steps: int) -> float:
+        """The part of :meth:`advance` before the physics: the handle wrench written into
+        ``data.xfrc_applied``; returns the start time for :meth:`end_advance`. For an engine
+        that steps ``data`` itself (``friwalk_mj.batch``), as ``advance`` does."""
         if n_steps < 1:
             raise InvalidParameter(f"n_steps must be >= 1, got {n_steps!r}")
-        m, d = self._model, self._data
-        t_start = d.time
+        t_start = float(self._data.time)
         # The chassis rotation R from its quaternion (qpos is current; xmat lags a step).
         _, _, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
         r00, r01, r02 = (
@@ -424,15 +447,11 @@ class MujocoPlant:
             tz += px * wy - py * wx
         wrench = self._wrench
         wrench[0], wrench[1], wrench[2], wrench[3], wrench[4], wrench[5] = fx, fy, fz, tx, ty, tz
-        if self._driver.instant:
-            mujoco.mj_step(m, d, nstep=n_steps)
-        else:  # the applied level changes every physics step
-            for _ in range(n_steps):
-                self._driver.step()
-                mujoco.mj_step(m, d)
-        self._check(t_start)
+        return t_start
 
-    def _check(self, t_start: float) -> None:
+    def end_advance(self, t_start: float) -> None:
+        """The part of :meth:`advance` after the physics: PhysicsError on a MuJoCo warning, a
+        non-finite state or a tipped walker since ``t_start``."""
         d = self._data
         if self._warnings.any():
             raised = [

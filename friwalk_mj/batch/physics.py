@@ -1,0 +1,171 @@
+"""Many MuJoCo walkers stepped together on ``mujoco.batch.Batch``.
+
+Each walker stays a :class:`~friwalk_mj.mujoco_plant.MujocoPlant` with its own model and
+``MjData``: its inputs (brake levels, locks, the handle wrench) are set and its truth and checks
+read exactly as in a single run. Only the physics moves: instead of ``mj_step`` on the plant's
+data, the walker's row of a persistent batch is stepped, with the others on MuJoCo's threads
+(GIL released), and the whole ``MjData`` is copied back (``Batch.get_data``, about 5 us for the
+walker), so that every derived field the plant reads (``efc_force`` of the locks and of the
+friction brake, ``xmat``, the warning counters) is what ``mj_step`` would leave.
+
+Walkers whose models give ``MjData`` the same layout (same sizes: a payload adds a body, so
+walkers with and without one differ) share one batch; each simulation runs on its walker's own
+compiled model (``Batch.set_models``), so payload, floor friction, slope, brake gain and the
+fields the brakes edit every tick (``dof_frictionloss``, the locks' ``eq_data``) are the
+walker's own, set again before every step because the plant edits them in place.
+
+A step is ``mj_step`` per simulation: the batch's result is bit-identical to the scalar plant's
+(``tests/test_batch.py`` checks the whole closed loop to 1e-9; measured identical to the bit).
+A simulation in which MuJoCo raises an error keeps its state (``SimulationError``) and becomes
+that walker's :class:`~friwalk_mj.plant.PhysicsError`; the others go on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import mujoco.batch as mjbatch
+import numpy as np
+
+from friwalk_mj.mujoco_plant import MujocoPlant
+from friwalk_mj.plant import PhysicsError
+
+# The MjData fields a step starts from (the state of mj_getState's mjSTATE_INTEGRATION): copied
+# into a simulation's row when its walker is reset.
+STATE_FIELDS = (
+    "time",
+    "qpos",
+    "qvel",
+    "act",
+    "history",
+    "qacc_warmstart",
+    "ctrl",
+    "qfrc_applied",
+    "xfrc_applied",
+    "eq_active",
+    "mocap_pos",
+    "mocap_quat",
+    "userdata",
+    "plugin_state",
+    "plastic",
+)
+# What a plant writes between steps (brake controls, the handle wrench, the holding locks).
+INPUT_FIELDS = ("ctrl", "xfrc_applied", "eq_active")
+
+
+def layout(model: mujoco.MjModel) -> tuple[tuple[str, int], ...]:
+    """The sizes that fix ``MjData``'s layout: models with equal layouts can share a batch."""
+    return tuple(
+        (name, int(getattr(model, name)))
+        for name in sorted(dir(model))
+        if name.startswith("n") and isinstance(getattr(model, name, None), int)
+    )
+
+
+class _Group:
+    """One persistent batch of walkers with one layout."""
+
+    def __init__(self, plants: Sequence[MujocoPlant], members: list[int], nthread: int) -> None:
+        self.members = members  # indices into the engine's plants
+        self.row = {walker: row for row, walker in enumerate(members)}
+        self.plants = [plants[i] for i in members]
+        self.batch = mjbatch.Batch(
+            self.plants[0].model, len(members), nthread=nthread, persistent=True
+        )
+        present = {
+            name for name in STATE_FIELDS if np.asarray(getattr(self.plants[0].data, name)).size
+        }
+        self.state = {name: self.batch.bind(name) for name in STATE_FIELDS if name in present}
+        self.inputs = [(name, self.state[name]) for name in INPUT_FIELDS if name in present]
+        self.models = tuple(p.model for p in self.plants)
+
+    def load(self, walker: int) -> None:
+        """Copy the walker's whole state (after its reset) into its simulation's row."""
+        row, data = self.row[walker], self.plants[self.row[walker]].data
+        for name, values in self.state.items():
+            values[row] = getattr(data, name)
+
+    def step(self, walkers: Sequence[int], n_steps: int) -> dict[int, PhysicsError]:
+        """``n_steps`` physics steps of ``walkers`` (members of this group); the errors MuJoCo
+        raised, by walker. Walkers with a brake lag go one physics step per call, the lag
+        advanced before each (as ``MujocoPlant.advance``); the others in one call."""
+        failed: dict[int, PhysicsError] = {}
+        instant = [w for w in walkers if not self.plants[self.row[w]].lagged]
+        lagged = [w for w in walkers if self.plants[self.row[w]].lagged]
+        if instant:
+            self._call(instant, n_steps, False, failed)
+        for _ in range(n_steps if lagged else 0):
+            lagged = [w for w in lagged if w not in failed]
+            if lagged:
+                self._call(lagged, 1, True, failed)
+        for walker in walkers:
+            if walker not in failed:
+                row = self.row[walker]
+                self.batch.get_data(row, self.plants[row].data)
+        return failed
+
+    def _call(
+        self, walkers: list[int], nstep: int, lag: bool, failed: dict[int, PhysicsError]
+    ) -> None:
+        rows = [self.row[w] for w in walkers]
+        for row in rows:
+            plant = self.plants[row]
+            if lag:
+                plant.brake_step()
+            data = plant.data
+            for name, values in self.inputs:
+                values[row] = getattr(data, name)
+        self.batch.set_models(self.models)
+        try:
+            self.batch.step(rows, nstep=nstep)
+        except mjbatch.SimulationError as error:
+            bad = {int(i) for i in error.ids}  # type: ignore[attr-defined]
+            for walker, row in zip(walkers, rows, strict=True):
+                if row in bad:
+                    failed[walker] = PhysicsError(f"MuJoCo error: {self.batch.error(row)}")
+
+
+class BatchPhysics:
+    """The physics of many :class:`MujocoPlant` walkers, in one batch per layout.
+
+    Args:
+        plants: the walkers (each used only through this engine's :meth:`advance` from now on).
+        nthread: MuJoCo threads per batch (0: all CPUs).
+    """
+
+    def __init__(self, plants: Sequence[MujocoPlant], nthread: int = 1) -> None:
+        self.plants = list(plants)
+        by_layout: dict[tuple[tuple[str, int], ...], list[int]] = {}
+        for i, plant in enumerate(self.plants):
+            by_layout.setdefault(layout(plant.model), []).append(i)
+        self.groups = [_Group(self.plants, members, nthread) for members in by_layout.values()]
+        self._group_of = {i: g for g in self.groups for i in g.members}
+
+    def load(self, walker: int) -> None:
+        """Take the walker's state as it is now (call after its ``reset``)."""
+        self._group_of[walker].load(walker)
+
+    def advance(self, walkers: Sequence[int], n_steps: Sequence[int]) -> dict[int, Exception]:
+        """Advance each walker ``n_steps[k]`` physics steps with its held inputs, as its
+        ``MujocoPlant.advance`` would; return the walkers that failed and their PhysicsError."""
+        starts: dict[int, float] = {}
+        errors: dict[int, Exception] = {}
+        calls: dict[tuple[int, int], list[int]] = {}
+        for walker, n in zip(walkers, n_steps, strict=True):
+            try:
+                starts[walker] = self.plants[walker].begin_advance(n)
+            except Exception as error:
+                errors[walker] = error
+                continue
+            calls.setdefault((id(self._group_of[walker]), n), []).append(walker)
+        for (_, n), members in calls.items():
+            errors.update(self._group_of[members[0]].step(members, n))
+        for walker, t_start in starts.items():
+            if walker in errors:
+                continue
+            try:
+                self.plants[walker].end_advance(t_start)
+            except Exception as error:
+                errors[walker] = error
+        return errors

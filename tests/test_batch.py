@@ -1,0 +1,171 @@
+"""The batched engine agrees with the scalar closed loop: every metric to 1e-9 relative, every
+per-tick series to 1e-9 absolute, on every registered scenario and on randomised ones."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from friwalk_mj import scenarios
+from friwalk_mj.assembly import make_loop, simulate
+from friwalk_mj.batch.loop import run_loops
+from friwalk_mj.loop import RunAborted, RunResult
+from friwalk_mj.scenarios.scenario import Scenario
+
+WALL_CLOCK = ("wall_time_s", "realtime_factor")
+RTOL = ATOL = 1e-9
+
+
+def _metric_differences(a: Any, b: Any, name: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return [f"{name}: keys {sorted(a)} != {sorted(b)}"]
+        return [d for k in a if k not in WALL_CLOCK for d in _metric_differences(a[k], b[k], k)]
+    if isinstance(a, bool) or a is None or isinstance(a, str) or isinstance(b, bool):
+        return [] if a == b else [f"{name}: {a!r} != {b!r}"]
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        if math.isnan(a) and math.isnan(b):
+            return []
+        return [] if math.isclose(a, b, rel_tol=RTOL, abs_tol=0.0) else [f"{name}: {a} != {b}"]
+    return [] if a == b else [f"{name}: {a!r} != {b!r}"]
+
+
+def differences(scalar: RunResult, batched: RunResult) -> list[str]:
+    """What differs beyond the tolerances (empty when they agree)."""
+    out = _metric_differences(dict(scalar.metrics), dict(batched.metrics))
+    if scalar.series.keys() != batched.series.keys():
+        return [*out, f"series keys {sorted(scalar.series)} != {sorted(batched.series)}"]
+    for key, values in scalar.series.items():
+        other = batched.series[key]
+        if values.shape != other.shape:
+            out.append(f"{key}: {values.shape} ticks != {other.shape}")
+        elif not np.allclose(values, other, rtol=0.0, atol=ATOL, equal_nan=True):
+            out.append(f"{key}: max |difference| {np.nanmax(np.abs(values - other))}")
+    return out
+
+
+def scalar_outcome(scenario: Scenario) -> tuple[str, RunResult]:
+    try:
+        return "finished", simulate(scenario)
+    except RunAborted as aborted:
+        return aborted.status, aborted.result
+
+
+def batched_outcomes(runs: list[Scenario], nthread: int = 1) -> list[tuple[str, RunResult]]:
+    out: list[tuple[str, RunResult]] = []
+    for outcome in run_loops([make_loop(s) for s in runs], nthread=nthread):
+        if isinstance(outcome, RunAborted):
+            out.append((outcome.status, outcome.result))
+        else:
+            assert isinstance(outcome, RunResult), outcome
+            out.append(("finished", outcome))
+    return out
+
+
+def assert_agree(runs: list[Scenario], nthread: int = 1) -> None:
+    batched = batched_outcomes(runs, nthread)
+    assert len(batched) == len(runs)
+    for scenario, (status, result) in zip(runs, batched, strict=True):
+        scalar_status, scalar = scalar_outcome(scenario)
+        assert status == scalar_status, scenario.name
+        assert not differences(scalar, result), (scenario.name, differences(scalar, result))
+
+
+def _short(scenario: Scenario, duration: float) -> Scenario:
+    return dataclasses.replace(scenario, duration=min(scenario.duration, duration))
+
+
+def test_every_registered_scenario_batched_agrees_with_its_scalar_run() -> None:
+    runs = [_short(scenarios.get(name), 3.0) for name in scenarios.names()]
+    assert_agree(runs)
+
+
+RANDOM_CHOICES = {
+    "walker.payload_mass": ["0", "4.5", "12"],
+    "walker.floor_friction": ["1.0", "0.5"],
+    "walker.slope": ["0", "0.04", "-0.03"],
+    "brake.kind": ["viscous", "friction"],
+    "brake.time_constant": ["0", "0.03"],
+    "estimator": ["coupled", "paper", "oracle", "adaptive"],
+    "controller": ["paper", "bangbang"],
+    "control_period": ["0.01", "0.02"],
+    "faults.encoder.kind": ["none", "burst"],
+    "faults.brake.kind": ["none", "stuck"],
+}
+
+
+def random_runs(seed: int, n: int, duration: float) -> list[Scenario]:
+    """``n`` scenarios drawn from every registered one with random walkers, brakes,
+    estimators, controllers, periods, faults and seeds: walkers no scenario contains."""
+    rng = np.random.default_rng(seed)
+    names = scenarios.names()
+    runs = []
+    for k in range(n):
+        base = scenarios.get(names[int(rng.integers(len(names)))])
+        chosen = [f"{key}={rng.choice(values)}" for key, values in RANDOM_CHOICES.items()]
+        scenario = scenarios.with_overrides(base, [*chosen, f"seed={int(rng.integers(10**6))}"])
+        runs.append(
+            dataclasses.replace(scenario, duration=duration * (0.5 + rng.random()), name=f"r{k}")
+        )
+    return runs
+
+
+@pytest.mark.parametrize("nthread", [1, 2])
+def test_randomised_walkers_batched_agree_with_their_scalar_runs(nthread: int) -> None:
+    assert_agree(random_runs(nthread, 10, 3.0), nthread=nthread)
+
+
+def test_unicycle_and_mujoco_walkers_mix_in_one_batch() -> None:
+    base = _short(scenarios.get("s-curve"), 2.0)
+    runs = [base, dataclasses.replace(base, plant="unicycle"), dataclasses.replace(base, seed=3)]
+    assert_agree(runs)
+
+
+def test_a_walker_that_tips_over_fails_alone_with_the_scalar_error() -> None:
+    """A 400 N push spike at 0.5 s tips the walker over (the scalar run fails at 0.58 s); the
+    walkers beside it run on, and all three agree with their scalar runs."""
+    base = _short(scenarios.get("paper-cooperative"), 2.0)
+    spike = scenarios.with_overrides(
+        base, ["faults.push.kind=spike", "faults.push.start=0.5", "faults.push.force=400"]
+    )
+    runs = [base, spike, dataclasses.replace(base, seed=11)]
+    outcomes = run_loops([make_loop(s) for s in runs])
+    assert isinstance(outcomes[1], RunAborted) and outcomes[1].status == "failed"
+    assert "tipped over" in str(outcomes[1].cause)
+    with pytest.raises(RunAborted) as scalar:
+        simulate(spike)
+    assert str(outcomes[1].cause) == str(scalar.value.cause)
+    assert isinstance(outcomes[0], RunResult) and isinstance(outcomes[2], RunResult)
+    assert_agree(runs)
+
+
+def test_a_mujoco_warning_in_one_simulation_is_that_walkers_physics_error() -> None:
+    """A NaN handle force: the batch gives the scalar plant's PhysicsError (the warning
+    counters come back with the state); the other walker steps on, bit-identical."""
+    from friwalk_mj.batch.physics import BatchPhysics
+    from friwalk_mj.mujoco_plant import MujocoPlant
+    from friwalk_mj.plant import HandleForces, PhysicsError, Pose
+
+    def pair() -> list[MujocoPlant]:
+        plants = [MujocoPlant(), MujocoPlant()]
+        for plant in plants:
+            plant.reset(Pose(0.0, 0.0, 0.0))
+        return plants
+
+    scalar, batched = pair(), pair()
+    physics = BatchPhysics(batched)
+    for k in range(2):
+        physics.load(k)
+    for plants in (scalar, batched):
+        plants[0].apply_handle_forces(HandleForces((math.nan, 0.0), (0.0, 0.0)))
+        plants[1].apply_handle_forces(HandleForces((20.0, 0.0), (20.0, 0.0)))
+    with pytest.raises(PhysicsError) as alone:
+        scalar[0].advance(5)
+    scalar[1].advance(5)
+    errors = physics.advance([0, 1], [5, 5])
+    assert list(errors) == [0] and str(errors[0]) == str(alone.value)
+    np.testing.assert_array_equal(scalar[1].data.qpos, batched[1].data.qpos)
