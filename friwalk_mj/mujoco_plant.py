@@ -401,6 +401,12 @@ class MujocoPlant:
         (:meth:`brake_step` before each; else the inputs are constant over ``advance``)."""
         return not self._driver.instant
 
+    @property
+    def reads_constraints(self) -> bool:
+        """Whether :meth:`truth` reads the last step's constraint forces (``efc_force``): the
+        friction brake's always, the viscous brake's while its locks hold."""
+        return isinstance(self._actuation, FrictionActuation) or self._actuation.held
+
     def brake_step(self) -> None:
         """Advance the brake lag one physics step and apply its level (lagged brakes only)."""
         self._driver.step()

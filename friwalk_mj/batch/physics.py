@@ -4,9 +4,11 @@ Each walker stays a :class:`~friwalk_mj.mujoco_plant.MujocoPlant` with its own m
 ``MjData``: its inputs (brake levels, locks, the handle wrench) are set and its truth and checks
 read exactly as in a single run. Only the physics moves: instead of ``mj_step`` on the plant's
 data, the walker's row of a persistent batch is stepped, with the others on MuJoCo's threads
-(GIL released), and the whole ``MjData`` is copied back (``Batch.get_data``, about 5 us for the
-walker), so that every derived field the plant reads (``efc_force`` of the locks and of the
-friction brake, ``xmat``, the warning counters) is what ``mj_step`` would leave.
+(GIL released). Back into the plant's ``MjData`` come what the plant reads: the state
+(``qpos``, ``qvel``, ``time``), the chassis orientation the tip-over check reads (``xmat``) and
+the warning counters, from the batch's bound arrays (a few microseconds); the whole ``MjData``
+(``Batch.get_data``: 20-300 us measured, it copies the arena) only for walkers whose truth reads
+constraint forces (``MujocoPlant.reads_constraints``: the friction brake, held locks).
 
 Walkers whose models give ``MjData`` the same layout (same sizes: a payload adds a body, so
 walkers with and without one differ) share one batch; each simulation runs on its walker's own
@@ -52,6 +54,8 @@ STATE_FIELDS = (
 )
 # What a plant writes between steps (brake controls, the handle wrench, the holding locks).
 INPUT_FIELDS = ("ctrl", "xfrc_applied", "eq_active")
+# What a plant reads after a step when it reads no constraint forces.
+READ_FIELDS = ("qpos", "qvel", "xmat")
 
 
 def layout(model: mujoco.MjModel) -> tuple[tuple[str, int], ...]:
@@ -79,6 +83,9 @@ class _Group:
         self.state = {name: self.batch.bind(name) for name in STATE_FIELDS if name in present}
         self.inputs = [(name, self.state[name]) for name in INPUT_FIELDS if name in present]
         self.models = tuple(p.model for p in self.plants)
+        self.reads = [(name, self.batch.bind(name)) for name in READ_FIELDS]
+        self.time = self.state["time"]
+        self.warnings = self.batch.warning  # (nsim, warnings, (lastinfo, number))
 
     def load(self, walker: int) -> None:
         """Copy the walker's whole state (after its reset) into its simulation's row."""
@@ -101,9 +108,23 @@ class _Group:
                 self._call(lagged, 1, True, failed)
         for walker in walkers:
             if walker not in failed:
-                row = self.row[walker]
-                self.batch.get_data(row, self.plants[row].data)
+                self._read(self.row[walker])
         return failed
+
+    def _read(self, row: int) -> None:
+        """Bring the plant's MjData up to its simulation's state (what the plant reads)."""
+        plant = self.plants[row]
+        data = plant.data
+        if plant.reads_constraints:
+            self.batch.get_data(row, data)
+            return
+        for name, values in self.reads:
+            getattr(data, name)[...] = values[row]
+        data.time = float(self.time[row])
+        warnings = self.warnings[row]
+        if warnings[:, 1].any():
+            for i, (lastinfo, number) in enumerate(warnings):
+                data.warning[i].lastinfo, data.warning[i].number = int(lastinfo), int(number)
 
     def _call(
         self, walkers: list[int], nstep: int, lag: bool, failed: dict[int, PhysicsError]
