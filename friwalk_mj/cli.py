@@ -96,7 +96,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _league_parser(commands: argparse._SubParsersAction) -> None:
     from friwalk_mj.league import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS
-    from friwalk_mj.sweep.cli import add_overwrite_option
+    from friwalk_mj.sweep.cli import add_batch_option, add_overwrite_option
 
     league = commands.add_parser(
         "league",
@@ -122,6 +122,7 @@ def _league_parser(commands: argparse._SubParsersAction) -> None:
     league.add_argument("--seeds", type=int, default=5, help="runs per scenario and controller")
     add_set_option(league, "override a field of every run (repeatable)")
     league.add_argument("--workers", type=int, help="local worker processes (default: the CPUs)")
+    add_batch_option(league)
     league.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://HOST:PORT")
     league.add_argument("--out", type=Path, default=Path("runs/league"), help="league folder")
     add_overwrite_option(league, "league")
@@ -144,7 +145,7 @@ def _cmd_league(args: argparse.Namespace) -> int:
     try:
         result = run_league(
             spec, args.out, workers=args.workers, scheduler=args.scheduler,
-            progress=not args.no_progress, overwrite=args.overwrite,
+            progress=not args.no_progress, overwrite=args.overwrite, batch=args.batch,
         )  # fmt: skip
     except KeyboardInterrupt:
         print(f"friwalk: league interrupted; run the same command again to resume ({args.out}/)",

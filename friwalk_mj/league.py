@@ -31,7 +31,7 @@ import numpy as np
 from friwalk_mj.files import write_json, write_text
 from friwalk_mj.scenarios import to_dict
 from friwalk_mj.sweep.backends import check_backend
-from friwalk_mj.sweep.engine import Execution, execute_runs
+from friwalk_mj.sweep.engine import Execution, check_batch, execute_runs
 from friwalk_mj.sweep.outputs import _csv_text, _flatten
 from friwalk_mj.sweep.spec import MAX_RUNS, RunSpec, SweepError, SweepSpec, expand
 
@@ -253,10 +253,12 @@ def run_league(
     scheduler: str | None = None,
     progress: bool = True,
     overwrite: bool = False,
+    batch: int | None = None,
 ) -> LeagueResult:
     """Run every run of the league not already done in ``out_dir`` and write its files.
 
     ``overwrite``: empty ``out_dir`` first if it holds another league (or this one).
+    ``batch``: runs stepped in lockstep per worker (``friwalk_mj.sweep.engine.execute_runs``).
 
     Raises:
         ScenarioError: a bad controller, scenario, override, seed count, workers or scheduler
@@ -266,6 +268,7 @@ def run_league(
         KeyboardInterrupt: Ctrl-C; the files are written for the runs done so far first.
     """
     check_backend(workers, scheduler)
+    check_batch(batch)
     runs = expand_league(spec)
     by_id = {run.id: run for run in runs}
     out = Path(out_dir).resolve()
@@ -316,6 +319,7 @@ def run_league(
         workers=workers,
         scheduler=scheduler,
         progress=progress,
+        batch=batch,
         record=spec.record,
         label="league",
     )

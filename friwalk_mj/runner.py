@@ -68,85 +68,118 @@ def run(
                 "recording.rrd where there is a display (`rerun FILE`), or see the README's "
                 "'Viewing without a display'"
             )
-    out = prepare(out_dir, overwrite) if out_dir is not None else None
-    if out is not None:
-        # scenario.json first: a folder killed between the two files is then a run that did not
-        # finish (which a resumed sweep replaces), not a folder of unknown files it must refuse.
-        write_json(
-            out / "scenario.json",
-            {
-                "scenario": to_dict(scenario),
-                "seed": scenario.seed,
-                "origin": dict(origin or {}),
-                "versions": package_versions(),
-            },
-        )
-        write_json(out / "metrics.json", {"status": NOT_FINISHED})
-    sinks: list[BlockSink] = []
-    recorder = None
-    series_file = None
-    bar = None
-    if progress:
-        from friwalk_mj.progress import RunProgress
-
-        bar = RunProgress(
-            scenario.name,
-            scenario.duration,
-            scenario.path.build().length,
-            scenario.control_period,
-        )
-        sinks.append(bar)
-    if out is not None:
-        from friwalk_mj.timeseries import FILE_NAME, TimeseriesWriter
-
-        series_file = TimeseriesWriter(
-            out / FILE_NAME,
-            {
-                "scenario": scenario.name,
-                "seed": scenario.seed,
-                "control_period": scenario.control_period,
-            },
-        )
-        sinks.append(series_file)
-    if (out is not None and record) or spawn:
-        from friwalk_mj.model import reference_model
-        from friwalk_mj.recording import Recorder
-
-        recorder = Recorder(
-            out / "recording.rrd" if out is not None and record else None,
-            spawn=spawn,
-            recording_id=f"{scenario.name}-seed{scenario.seed}",
-            path_xy=path_polyline(scenario.path.build()),
-            T_d=scenario.guidance.T_d,
-            model=reference_model(scenario.walker.scene),
-            controller=scenario.controller,
-        )
-        sinks.append(recorder)
+    files = RunFiles(
+        scenario, out_dir, record=record, spawn=spawn, origin=origin, overwrite=overwrite,
+        progress=progress,
+    )  # fmt: skip
     try:
         result = simulate(
             scenario,
-            sinks=sinks,
+            sinks=files.sinks,
             keep_series=keep_series,
             should_stop=should_stop,
         )
     except RunAborted as aborted:
+        files.aborted(aborted)
+        raise
+    finally:
+        files.close()
+    files.finished(result)
+    return result
+
+
+class RunFiles:
+    """The files and sinks of one run (the arguments of :func:`run`): ``scenario.json`` and a
+    ``metrics.json`` that says ``not finished`` when it is made, the series file, recording and
+    progress bar as sinks, then :meth:`aborted` (before :meth:`close`) or :meth:`finished`
+    (after it). The batched sweep (``friwalk_mj.sweep.backends``) opens one per run.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        out_dir: str | os.PathLike[str] | None,
+        *,
+        record: bool = True,
+        spawn: bool = False,
+        origin: Mapping[str, Any] | None = None,
+        overwrite: bool = False,
+        progress: bool = False,
+    ) -> None:
+        self.out = out = prepare(out_dir, overwrite) if out_dir is not None else None
+        self.sinks: list[BlockSink] = []
+        self._closers: list[Any] = []
         if out is not None:
+            # scenario.json first: a folder killed between the two files is then a run that did not
+            # finish (which a resumed sweep replaces), not a folder of unknown files it must refuse.
             write_json(
-                out / "metrics.json",
+                out / "scenario.json",
+                {
+                    "scenario": to_dict(scenario),
+                    "seed": scenario.seed,
+                    "origin": dict(origin or {}),
+                    "versions": package_versions(),
+                },
+            )
+            write_json(out / "metrics.json", {"status": NOT_FINISHED})
+        if progress:
+            from friwalk_mj.progress import RunProgress
+
+            bar = RunProgress(
+                scenario.name,
+                scenario.duration,
+                scenario.path.build().length,
+                scenario.control_period,
+            )
+            self.sinks.append(bar)
+            self._closers.append(bar)
+        if out is not None:
+            from friwalk_mj.timeseries import FILE_NAME, TimeseriesWriter
+
+            series_file = TimeseriesWriter(
+                out / FILE_NAME,
+                {
+                    "scenario": scenario.name,
+                    "seed": scenario.seed,
+                    "control_period": scenario.control_period,
+                },
+            )
+            self.sinks.append(series_file)
+            self._closers.append(series_file)
+        if (out is not None and record) or spawn:
+            from friwalk_mj.model import reference_model
+            from friwalk_mj.recording import Recorder
+
+            recorder = Recorder(
+                out / "recording.rrd" if out is not None and record else None,
+                spawn=spawn,
+                recording_id=f"{scenario.name}-seed{scenario.seed}",
+                path_xy=path_polyline(scenario.path.build()),
+                T_d=scenario.guidance.T_d,
+                model=reference_model(scenario.walker.scene),
+                controller=scenario.controller,
+            )
+            self.sinks.append(recorder)
+            self._closers.append(recorder)
+
+    def aborted(self, aborted: RunAborted) -> None:
+        """metrics.json of a run that stopped early: its status, error and partial metrics."""
+        if self.out is not None:
+            write_json(
+                self.out / "metrics.json",
                 {
                     "status": aborted.status,
                     "error": f"{type(aborted.cause).__name__}: {aborted.cause}",
                     **aborted.result.metrics,
                 },
             )
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-        if series_file is not None:
-            series_file.close()
-        if recorder is not None:
-            recorder.close()
-    if out is not None:
-        write_json(out / "metrics.json", {"status": "finished", **result.metrics})
-    return result
+
+    def close(self) -> None:
+        """Close the sinks (progress bar, series file, recording)."""
+        for closer in self._closers:
+            closer.close()
+
+    def finished(self, result: RunResult) -> None:
+        """metrics.json of a finished run."""
+        if self.out is not None:
+            write_json(self.out / "metrics.json", {"status": "finished", **result.metrics})

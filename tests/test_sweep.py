@@ -21,6 +21,7 @@ from friwalk_mj.scenarios.scenario import ScenarioError
 from friwalk_mj.sweep import SweepSpec, expand, run_sweep
 from friwalk_mj.sweep import backends as sweep_backends
 from friwalk_mj.sweep import cli as sweep_cli
+from friwalk_mj.sweep import engine as sweep_engine
 from friwalk_mj.sweep import outputs as sweep_outputs
 from friwalk_mj.sweep import spec as sweep_spec
 
@@ -176,29 +177,39 @@ def _read_csv(out: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
-def _crash_on_second_run(run: sweep.RunSpec) -> dict:
-    """A run function whose process dies on run 1 (as a crash in native code would)."""
-    if run.index == 1:
+def _crash_on_second_run(job: tuple[sweep.RunSpec, ...]) -> list[dict]:
+    """A job function whose process dies on run 1 (as a crash in native code would)."""
+    if any(run.index == 1 for run in job):
         os._exit(3)
-    return {"status": "finished", "value": run.index}
+    return [{"status": "finished", "value": run.index} for run in job]
 
 
-def test_a_dying_worker_fails_only_its_run() -> None:
+@pytest.mark.parametrize("batch", [1, 3])
+def test_a_dying_worker_fails_only_its_run(batch: int) -> None:
+    """With batches, the other runs of the dead worker's batch run again, each alone."""
     runs = expand(_spec(seeds=3))
+    work = [tuple(runs[i : i + batch]) for i in range(0, len(runs), batch)]
     results = dict(
         (run.index, payload)
-        for run, payload in sweep_backends._local_pool(runs, _crash_on_second_run, 2)
+        for run, payload in sweep_backends._local_pool(work, _crash_on_second_run, 2)
     )
     assert sorted(results) == list(range(6))
     assert results[1]["status"] == "failed" and "died" in results[1]["error"]
     assert all(results[i] == {"status": "finished", "value": i} for i in results if i != 1)
 
 
-def _thread_settings(run: sweep.RunSpec) -> dict:
-    return {
-        "status": "finished",
-        **{name: os.environ.get(name) for name in sweep_backends.THREAD_VARIABLES},
-    }
+def _thread_settings(job: tuple[sweep.RunSpec, ...]) -> list[dict]:
+    settings = {name: os.environ.get(name) for name in sweep_backends.THREAD_VARIABLES}
+    return [{"status": "finished", **settings} for _ in job]
+
+
+def test_runs_are_cut_into_batches_in_order_with_a_few_per_worker() -> None:
+    runs = expand(_spec(seeds=20))
+    assert [len(job) for job in sweep_engine.jobs(runs, 16, 1)] == [10] * 4
+    assert [len(job) for job in sweep_engine.jobs(runs, 4, 1)] == [4] * 10
+    assert [len(job) for job in sweep_engine.jobs(runs, 16, 2)] == [5] * 8
+    assert [len(job) for job in sweep_engine.jobs(runs[:7], 16, 2)] == [1] * 7
+    assert [run for job in sweep_engine.jobs(runs, 3, 1) for run in job] == runs
 
 
 def test_local_workers_get_one_numerical_thread_each(monkeypatch) -> None:
@@ -206,7 +217,8 @@ def test_local_workers_get_one_numerical_thread_each(monkeypatch) -> None:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("MKL_NUM_THREADS", "7")  # set by the user: kept
     runs = expand(_spec())
-    results = [payload for _, payload in sweep_backends._local_pool(runs, _thread_settings, 2)]
+    work = [(run,) for run in runs]
+    results = [payload for _, payload in sweep_backends._local_pool(work, _thread_settings, 2)]
     assert all(p["OPENBLAS_NUM_THREADS"] == p["OMP_NUM_THREADS"] == "1" for p in results)
     assert all(p["MKL_NUM_THREADS"] == "7" for p in results)
     assert "OPENBLAS_NUM_THREADS" not in os.environ  # this process is left as it was
@@ -607,3 +619,41 @@ def test_too_many_runs_are_refused_before_any_is_listed(
     grid = tuple((f"person.gains.k{i}", tuple(str(v) for v in range(100))) for i in (1, 2, 3, 4))
     with pytest.raises(sweep.SweepError, match="100000000 runs"):
         expand(SweepSpec("paper-cooperative", grid=grid))
+
+
+def _table(out: Path) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in ("wall_time_s", "realtime_factor")}
+            for row in _read_csv(out)]  # fmt: skip
+
+
+def test_batched_sweeps_give_the_files_of_one_run_at_a_time(tmp_path: Path) -> None:
+    """MuJoCo runs in batches (4 per job in this process, 2 per job on 2 workers) give the rows
+    and run files of the sweep run one at a time, a tipped-over walker's failure included; a
+    resumed batched sweep runs nothing."""
+    spec = _spec(
+        plant="mujoco",
+        grid=(("faults.push.force", ("0", "400")),),
+        seeds=8,
+        overrides=("duration=1.5", "plant=mujoco", "faults.push.kind=spike",
+                   "faults.push.start=0.5"),
+    )  # fmt: skip
+    alone = run_sweep(spec, tmp_path / "alone", workers=1, batch=1, progress=False)
+    batched = run_sweep(spec, tmp_path / "batched", workers=1, batch=16, progress=False)
+    pooled = run_sweep(spec, tmp_path / "pooled", workers=2, batch=16, progress=False)
+    assert alone.failed == 8 and alone.finished == 8
+    for other in (batched, pooled):
+        assert _table(other.out_dir) == _table(alone.out_dir)
+        for run in alone.runs:
+            a, b = _metrics(alone.out_dir, run.id), _metrics(other.out_dir, run.id)
+            for key in ("wall_time_s", "realtime_factor", "traceback"):
+                a.pop(key, None), b.pop(key, None)
+            assert a == b, run.id
+    again = run_sweep(spec, tmp_path / "batched", workers=1, batch=16, progress=False)
+    assert (again.ran, again.skipped) == (0, 16)
+
+
+def test_a_bad_batch_size_is_refused_before_anything_runs(tmp_path: Path) -> None:
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ScenarioError, match="batch"):
+            run_sweep(_spec(), tmp_path / "x", batch=bad, progress=False)  # type: ignore[arg-type]
+    assert not (tmp_path / "x").exists()

@@ -65,7 +65,7 @@ from typing import Any
 from friwalk_mj.files import write_json
 from friwalk_mj.scenarios import to_dict
 from friwalk_mj.sweep.backends import check_backend
-from friwalk_mj.sweep.engine import DONE_STATUSES, Execution, execute_runs
+from friwalk_mj.sweep.engine import DONE_STATUSES, Execution, check_batch, execute_runs
 from friwalk_mj.sweep.outputs import _row, write_outputs
 from friwalk_mj.sweep.spec import (
     RunSpec,
@@ -135,6 +135,7 @@ def run_sweep(
     scheduler: str | None = None,
     progress: bool = True,
     overwrite: bool = False,
+    batch: int | None = None,
 ) -> SweepResult:
     """Run every run of ``spec`` not already done in ``out_dir`` and write the sweep's files.
 
@@ -146,6 +147,8 @@ def run_sweep(
         scheduler: a Dask scheduler address (``tcp://HOST:PORT``) to run on instead.
         progress: show a progress bar (stderr).
         overwrite: empty ``out_dir`` first if it holds another sweep (or this one).
+        batch: runs stepped in lockstep per worker (``friwalk_mj.batch``; default
+            ``engine.DEFAULT_BATCH``; 1: one run at a time). The results do not depend on it.
 
     Raises:
         ScenarioError: a bad scenario name, grid key or value, jitter or seed count, workers or
@@ -155,6 +158,7 @@ def run_sweep(
         KeyboardInterrupt: Ctrl-C; the files are written for the runs done so far first.
     """
     check_backend(workers, scheduler)
+    check_batch(batch)
     runs = expand(spec)
     out = Path(out_dir).resolve()
     files: dict[str, Path] = {}
@@ -192,6 +196,7 @@ def run_sweep(
         workers=workers,
         scheduler=scheduler,
         progress=progress,
+        batch=batch,
         record=spec.record,
         label=f"sweep {spec.scenario}",
     )

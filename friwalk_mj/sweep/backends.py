@@ -91,20 +91,91 @@ def execute(run: RunSpec, runs_dir: str, record: bool) -> dict[str, Any]:
     except RunAborted:
         pass  # the runner wrote metrics.json with status, error and the partial metrics
     except Exception as error:
-        payload = {
-            "status": "failed",
-            "error": f"{type(error).__name__}: {error}",
-            "traceback": traceback.format_exc(),
-        }
-        try:
-            write_json(metrics_path, payload)
-        except OSError:
-            pass  # not writable from here: the sweep writes it on its side
-        return payload
+        return _failure(error, metrics_path)
     written = read_metrics(metrics_path)
     if written is None:
         return {"status": "failed", "error": f"no readable metrics.json in {run_dir}"}
     return written
+
+
+def _failure(error: BaseException, metrics_path: Path) -> dict[str, Any]:
+    """The metrics.json content of a run that raised ``error`` (with the traceback being
+    handled), written where it can be."""
+    payload = {
+        "status": "failed",
+        "error": f"{type(error).__name__}: {error}",
+        "traceback": traceback.format_exc(),
+    }
+    try:
+        write_json(metrics_path, payload)
+    except OSError:
+        pass  # not writable from here: the sweep writes it on its side
+    return payload
+
+
+Job = tuple[RunSpec, ...]
+"""Runs that go to a worker together: one, or a batch run in lockstep."""
+
+
+def execute_job(job: Job, runs_dir: str, record: bool) -> list[dict[str, Any]]:
+    """Run a job's runs and return their metrics.json contents, in order: one run as
+    :func:`execute` (the scalar loop), several as :func:`execute_batch`."""
+    if len(job) == 1:
+        return [execute(job[0], runs_dir, record)]
+    return execute_batch(job, runs_dir, record)
+
+
+def execute_batch(runs: Sequence[RunSpec], runs_dir: str, record: bool) -> list[dict[str, Any]]:
+    """Run ``runs`` in lockstep (``friwalk_mj.batch``) into ``runs_dir/<id>/``, each with the
+    files :func:`execute` gives it, written as each run ends; return their metrics.json
+    contents in order. A run that cannot start, or fails, is that run's failure only."""
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.batch.loop import Outcome, run_loops
+    from friwalk_mj.loop import ClosedLoop, RunAborted, RunResult
+    from friwalk_mj.runner import RunFiles
+
+    payloads: dict[int, dict[str, Any]] = {}
+    started: list[tuple[int, RunFiles, ClosedLoop]] = []
+    for k, run in enumerate(runs):
+        run_dir = Path(runs_dir) / run.id
+        files = None
+        try:
+            scenario = resolve(run)
+            files = RunFiles(scenario, run_dir, record=record, overwrite=True)
+            started.append((k, files, make_loop(scenario)))
+        except Exception as error:
+            if files is not None:
+                with contextlib.suppress(Exception):
+                    files.close()
+            payloads[k] = _failure(error, run_dir / "metrics.json")
+
+    def done(i: int, outcome: Outcome) -> None:
+        k, files, _ = started[i]
+        metrics_path = Path(runs_dir) / runs[k].id / "metrics.json"
+        try:
+            if isinstance(outcome, RunAborted):
+                files.aborted(outcome)
+                files.close()
+            else:
+                files.close()
+                if not isinstance(outcome, RunResult):
+                    raise outcome
+                files.finished(outcome)
+        except Exception as error:
+            payloads[k] = _failure(error, metrics_path)
+            return
+        written = read_metrics(metrics_path)
+        if written is None:
+            written = {"status": "failed", "error": f"no readable {metrics_path}"}
+        payloads[k] = written
+
+    run_loops(
+        [loop for _, _, loop in started],
+        [files.sinks for _, files, _ in started],
+        keep_series=False,
+        on_done=done,
+    )
+    return [payloads[k] for k in range(len(runs))]
 
 
 def _lost(error: BaseException) -> dict[str, Any]:
@@ -114,7 +185,7 @@ def _lost(error: BaseException) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 # Backends: each yields (run, metrics.json content) in completion order.
 
-Call = Callable[[RunSpec], dict[str, Any]]
+Call = Callable[[Job], list[dict[str, Any]]]
 
 
 def _worker_init(parent: int, death_signal: bool = True) -> None:
@@ -201,18 +272,18 @@ def _spawn_pool(workers: int) -> ProcessPoolExecutor:
     return pool
 
 
-def _in_process(runs: Iterable[RunSpec], call: Call) -> Iterator[tuple[RunSpec, dict[str, Any]]]:
-    for run in runs:
-        payload = call(run)
-        yield run, payload
-        if payload.get("status") == "interrupted":  # Ctrl-C caught by the loop, in this process
+def _in_process(jobs: Iterable[Job], call: Call) -> Iterator[tuple[RunSpec, dict[str, Any]]]:
+    for job in jobs:
+        payloads = call(job)
+        yield from zip(job, payloads, strict=True)
+        if any(p.get("status") == "interrupted" for p in payloads):  # Ctrl-C caught by the loop
             raise KeyboardInterrupt
 
 
 def _isolated(run: RunSpec, call: Call) -> dict[str, Any]:
     pool = _spawn_pool(1)
     try:
-        return pool.submit(call, run).result()
+        return pool.submit(call, (run,)).result()[0]
     except BrokenProcessPool as error:
         return {"status": "failed", "error": f"worker process died running it ({error})"}
     except Exception as error:
@@ -222,9 +293,9 @@ def _isolated(run: RunSpec, call: Call) -> dict[str, Any]:
 
 
 def _local_pool(
-    runs: Sequence[RunSpec], call: Call, workers: int
+    jobs: Sequence[Job], call: Call, workers: int
 ) -> Iterator[tuple[RunSpec, dict[str, Any]]]:
-    pending = deque(runs)
+    pending = deque(jobs)
     suspects: list[RunSpec] = []
     while pending or suspects:
         for run in suspects:  # in flight when a worker died: one at a time, each alone
@@ -233,32 +304,36 @@ def _local_pool(
         if not pending:
             break
         pool = _spawn_pool(workers)
-        inflight: dict[Any, RunSpec] = {}
+        inflight: dict[Any, Job] = {}
         try:
             while pending or inflight:
                 while pending and len(inflight) < 2 * workers:
-                    run = pending.popleft()
-                    inflight[pool.submit(call, run)] = run
+                    job = pending.popleft()
+                    inflight[pool.submit(call, job)] = job
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 broken = False
-                for future in sorted(done, key=lambda f: inflight[f].index):
-                    run = inflight.pop(future)
+                for future in sorted(done, key=lambda f: inflight[f][0].index):
+                    job = inflight.pop(future)
                     try:
-                        payload = future.result()
+                        payloads = future.result()
                     except BrokenProcessPool:
-                        suspects.append(run)
+                        suspects.extend(job)
                         broken = True
                         continue
                     except Exception as error:  # e.g. the result did not pickle
-                        payload = _lost(error)
-                    yield run, payload
+                        payloads = [_lost(error)] * len(job)
+                    yield from zip(job, payloads, strict=True)
                 if broken:
-                    suspects.extend(inflight.values())
+                    suspects.extend(run for job in inflight.values() for run in job)
                     inflight.clear()
                     break
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
         suspects.sort(key=lambda r: r.index)
+
+
+# --------------------------------------------------------------------------------------------
+# Dask
 
 
 def _require_distributed() -> tuple[Any, Any]:
@@ -362,22 +437,21 @@ def connect_scheduler(address: str) -> Any:
         raise SweepError(f"cannot reach the Dask scheduler {address}: {error}") from None
 
 
-def _dask(
-    runs: Sequence[RunSpec], call: Call, client: Any
-) -> Iterator[tuple[RunSpec, dict[str, Any]]]:
+def _dask(jobs: Sequence[Job], call: Call, client: Any) -> Iterator[tuple[RunSpec, dict[str, Any]]]:
     _, as_completed = _require_distributed()
     futures = []
     try:
-        for run in runs:
-            futures.append(client.submit(call, run, key=f"friwalk-sweep-{run.id}", pure=False))
-        by_key = {future.key: run for future, run in zip(futures, runs, strict=True)}
+        for job in jobs:
+            key = f"friwalk-sweep-{job[0].id}" + (f"-{len(job)}" if len(job) > 1 else "")
+            futures.append(client.submit(call, job, key=key, pure=False))
+        by_key = {future.key: job for future, job in zip(futures, jobs, strict=True)}
         for future in as_completed(futures, loop=client.loop):
-            run = by_key[future.key]
+            job = by_key[future.key]
             try:
-                payload = future.result()
+                payloads = future.result()
             except Exception as error:  # KilledWorker, a worker without friwalk-mj...
-                payload = _lost(error)
-            yield run, payload
+                payloads = [_lost(error)] * len(job)
+            yield from zip(job, payloads, strict=True)
     finally:
         if futures:
             client.cancel(futures)

@@ -9,6 +9,7 @@ from pathlib import Path
 from friwalk_mj import scenarios
 from friwalk_mj.options import add_scenario_argument, add_scenarios_dir_option, add_set_option
 from friwalk_mj.sweep import run_sweep
+from friwalk_mj.sweep.engine import DEFAULT_BATCH
 from friwalk_mj.sweep.spec import SweepSpec, parse_grid, parse_jitter
 
 # --------------------------------------------------------------------------------------------
@@ -47,6 +48,7 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
     parser.add_argument(
         "--workers", type=int, help="local worker processes (default: the CPUs available)"
     )
+    add_batch_option(parser)
     parser.add_argument(
         "--scheduler",
         metavar="ADDRESS",
@@ -59,6 +61,17 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
+
+
+def add_batch_option(parser: argparse.ArgumentParser) -> None:
+    """``--batch N``: runs stepped in lockstep per worker (``friwalk_mj.batch``)."""
+    parser.add_argument(
+        "--batch",
+        type=int,
+        metavar="N",
+        help=f"runs stepped together per worker, one batched physics step per tick (default "
+        f"{DEFAULT_BATCH}; 1: one run at a time); the results do not depend on it",
+    )
 
 
 def add_overwrite_option(parser: argparse.ArgumentParser, kind: str) -> None:
@@ -96,6 +109,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             spec,
             out,
             workers=args.workers,
+            batch=args.batch,
             scheduler=args.scheduler,
             progress=not args.no_progress,
             overwrite=args.overwrite,

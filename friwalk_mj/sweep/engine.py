@@ -19,19 +19,42 @@ from typing import Any
 
 from friwalk_mj.files import write_json
 from friwalk_mj.sweep.backends import (
+    Job,
     _dask,
     _in_process,
     _local_pool,
     check_backend,
     connect_scheduler,
     default_workers,
-    execute,
+    execute_job,
     read_metrics,
 )
 from friwalk_mj.sweep.folder import claim
-from friwalk_mj.sweep.spec import RunSpec
+from friwalk_mj.sweep.spec import RunSpec, SweepError
 
 DONE_STATUSES = ("finished", "failed")
+# Runs per batch by default. (BENCHMARKS.md: the batched engine's gain over one run at a time
+# grows with N and levels off by N = 16-32; memory is a few MB per walker.)
+DEFAULT_BATCH = 16
+
+
+def check_batch(batch: object) -> None:
+    """SweepError unless ``batch`` is None or a whole number >= 1."""
+    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
+        raise SweepError(f"batch must be a whole number >= 1, got {batch!r}")
+
+
+# Jobs per worker at least, when batches are cut: a stopped sweep finishes the jobs in flight
+# (two per worker) and a sweep's tail is one job per worker, so a few jobs per worker keep both
+# short, and balance the workers, at the cost of smaller batches in small sweeps only.
+JOBS_PER_WORKER = 4
+
+
+def jobs(runs: Sequence[RunSpec], batch: int, workers: int) -> list[Job]:
+    """``runs`` in order, cut into batches of at most ``batch`` runs, smaller when that gives
+    each of ``workers`` at least ``JOBS_PER_WORKER`` of them."""
+    size = max(1, min(batch, len(runs) // (JOBS_PER_WORKER * max(1, workers))))
+    return [tuple(runs[i : i + size]) for i in range(0, len(runs), size)]
 
 
 @dataclass(frozen=True)
@@ -69,6 +92,7 @@ def execute_runs(
     progress: bool = True,
     record: bool = False,
     label: str = "sweep",
+    batch: int | None = None,
 ) -> Execution:
     """Run every run not already done in ``out`` (``out/runs/<id>/``) and call ``writer`` with
     the outcome, also when Ctrl-C stops it (the runs done so far; then it re-raises).
@@ -85,17 +109,30 @@ def execute_runs(
         scheduler: a Dask scheduler address (``tcp://HOST:PORT``) to run on instead.
         progress: show a progress bar (stderr), titled ``label``.
         record: keep each run's recording.rrd.
+        batch: runs stepped in lockstep per worker (``friwalk_mj.batch``; default
+            :data:`DEFAULT_BATCH`, fewer when there are fewer runs per worker; 1: each run
+            alone on the scalar loop). The results do not depend on it.
 
     Raises:
         SweepError: bad workers or scheduler, a scheduler that does not answer, a folder in use
             or holding another sweep; nothing has run then.
     """
     check_backend(workers, scheduler)
+    check_batch(batch)
     client = connect_scheduler(scheduler) if scheduler is not None else None
     try:
         with claim(out, manifest, definition, overwrite):
             return _execute(
-                runs, out / "runs", writer, client, scheduler, workers, progress, record, label
+                runs,
+                out / "runs",
+                writer,
+                client,
+                scheduler,
+                workers,
+                progress,
+                record,
+                label,
+                DEFAULT_BATCH if batch is None else batch,
             )
     finally:
         if client is not None:
@@ -112,6 +149,7 @@ def _execute(
     progress: bool,
     record: bool,
     label: str,
+    batch: int,
 ) -> Execution:
     runs_dir.mkdir(parents=True, exist_ok=True)
 
@@ -125,16 +163,17 @@ def _execute(
             todo.append(run)
     skipped = len(payloads)
 
-    call = functools.partial(execute, runs_dir=str(runs_dir), record=record)
+    call = functools.partial(execute_job, runs_dir=str(runs_dir), record=record)
     n_workers: int | None
     if client is not None:
         backend = "dask"
-        results = _dask(todo, call, client)
+        results = _dask(jobs(todo, batch, 1), call, client)
         n_workers = None
     else:
         n_workers = min(workers or default_workers(), max(1, len(todo)))
         backend = "in-process" if n_workers == 1 else "process-pool"
-        results = _in_process(todo, call) if n_workers == 1 else _local_pool(todo, call, n_workers)
+        work = jobs(todo, batch, n_workers)
+        results = _in_process(work, call) if n_workers == 1 else _local_pool(work, call, n_workers)
 
     start = time.perf_counter()
     ran = done = failed = 0
