@@ -1,6 +1,6 @@
 """Performance benchmarks of friwalk-mj: ``python -m friwalk_mj.benchmarks.run_all``.
 
-Six modules, each with ``run(quick: bool = False) -> list[Result]`` that prints its figures as it
+The modules, each with ``run(quick: bool = False) -> list[Result]`` that prints its figures as it
 goes and returns the figures it is judged by (and some reported without a target):
 
 - ``bench_allocation``: closed-form OCB against ``scipy.optimize.linprog`` (HiGHS).
@@ -10,6 +10,7 @@ goes and returns the figures it is judged by (and some reported without a target
 - ``bench_growth``: cost per simulated second against path length and batch size.
 - ``bench_estimation``: the estimators on a loaded walker, a slope and a slippery floor
   (accuracy, slip detection; no timing).
+- ``bench_batch``: the batched engine against bare ``mujoco.batch`` physics and the per-run sweep.
 
 Timing rules (the machine is small and noisy): warm up first, interleave the things compared in
 one process so that a ratio is measured side by side, repeat, and report medians.

@@ -1,4 +1,5 @@
-"""Run all six benchmarks, print one table, exit 1 when any target is missed.
+"""Run all the benchmarks, print one table, exit 1 when any target is missed (with ``--quick``:
+only when a benchmark breaks; its small sizes check that they run, not targets).
 
     python -m friwalk_mj.benchmarks.run_all [--quick] [--only allocation,tick] [--json results.json]
 
@@ -23,6 +24,7 @@ from typing import Any
 from friwalk_mj.benchmarks import Result, format_table
 
 BENCHES: tuple[str, ...] = ("allocation", "tick", "loop", "memory", "growth", "estimation")
+BENCHES += ("batch",)
 EXIT_MISSED = 1
 EXIT_USAGE = 2
 
@@ -124,6 +126,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
             "results": [dataclasses.asdict(r) for r in results],
         }
         args.json.write_text(json.dumps(payload, indent=2, allow_nan=True) + "\n")
+    if args.quick:  # small sizes check that the benchmarks run; only a broken one fails
+        missed = [r for r in results if r.name.endswith(".error")]
     return EXIT_MISSED if missed else 0
 
 

@@ -1,0 +1,194 @@
+"""The batched engine (``friwalk_mj.batch``) against bare batched physics and the per-run sweep.
+
+- Loop vs bare, at N = 1, 8, 32, 128 walkers and 1 and 2 MuJoCo threads: N closed loops of
+  paper-cooperative (seeds 0..N-1; MuJoCo, guidance, the coupled estimator, the monitor and the
+  metrics; no recording, no series kept) run by ``batch.loop.run_loops``, against a bare
+  ``mujoco.batch.Batch`` of the same model and N, reset to the ``home`` keyframe and stepped
+  ``nstep`` = substeps per call for the same number of ticks (no inputs: the walkers stand, the
+  contacts stay active). Each figure is simulated seconds per wall second over all walkers;
+  the ratio is taken side by side (bare, then loop, in one round). Judged: N = 32, 1 thread,
+  >= 0.7. The walker-ticks per N are fixed (fewer ticks at larger N) so that every N costs
+  about the same.
+- The 2 x 3 x 10 sweep of docs/sweep.md on one worker, batched (the default batch) against one
+  run at a time (``--batch 1``, the per-run engine), in fresh folders, alternated. Judged >= 3x.
+- Memory per walker: resident memory added by N = 32 assembled loops and their batch, per walker.
+
+``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
+at N = 32 (what remains between it and bare physics).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+import time
+from typing import Any
+
+from friwalk_mj.benchmarks import Result, bench_main, gc_paused, judged, report
+
+SCENARIO = "paper-cooperative"
+SIZES = (1, 8, 32, 128)
+QUICK_SIZES = (1, 8)
+THREADS = (1, 2)
+WALKER_TICKS = 6400  # per figure: N walkers x ticks
+QUICK_WALKER_TICKS = 800
+TARGET_RATIO = 0.7
+TARGET_SWEEP = 3.0
+SWEEP_GRID = (("guidance.T_d", ("0.02", "0.5")), ("person.gains.v_d", ("0.4", "0.6", "0.8")))
+
+
+def _scenarios(n: int, ticks: int) -> list[Any]:
+    from friwalk_mj import scenarios
+
+    base = scenarios.get(SCENARIO)
+    base = dataclasses.replace(base, duration=ticks * base.control_period)
+    return [dataclasses.replace(base, seed=seed) for seed in range(n)]
+
+
+def batched_loop(n: int, ticks: int, nthread: int) -> tuple[float, float]:
+    """(wall [s], simulated walker-seconds) of ``run_loops`` over ``n`` loops (assembly
+    excluded)."""
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.batch.loop import run_loops
+    from friwalk_mj.loop import RunResult
+
+    loops = [make_loop(s) for s in _scenarios(n, ticks)]
+    with gc_paused():
+        start = time.perf_counter()
+        outcomes = run_loops(loops, keep_series=False, nthread=nthread)
+        wall = time.perf_counter() - start
+    simulated = 0.0
+    for outcome in outcomes:
+        if not isinstance(outcome, RunResult):
+            raise RuntimeError(f"a benchmark walker did not finish: {outcome}")
+        simulated += float(outcome.metrics["sim_time_s"])
+    return wall, simulated
+
+
+def bare_batch(n: int, ticks: int, nthread: int) -> tuple[float, float]:
+    """(wall [s], simulated walker-seconds) of a bare Batch of the walker's model."""
+    import mujoco
+    import mujoco.batch as mjbatch
+
+    from friwalk_mj import model as names
+    from friwalk_mj.model import load_model, physics_step
+    from friwalk_mj.plant import substeps
+
+    scenario = _scenarios(1, ticks)[0]
+    model = load_model(scenario.walker.scene, scenario.walker)
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET  # as MujocoPlant does
+    n_sub = substeps(scenario.control_period, physics_step(scenario.walker.scene))
+    batch = mjbatch.Batch(model, n, nthread=nthread, persistent=True)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, names.HOME_KEYFRAME)
+    batch.reset(keyframe=key)
+    with gc_paused():
+        start = time.perf_counter()
+        for _ in range(ticks):
+            batch.step(nstep=n_sub)
+        wall = time.perf_counter() - start
+    return wall, n * ticks * scenario.control_period
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as handle:
+        return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def memory_per_walker(n: int = 32) -> float:
+    """Resident memory [MB] added per walker by ``n`` assembled loops, their batch and a few
+    ticks (what a batched sweep holds per run)."""
+    import gc
+
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.batch.loop import run_loops
+
+    gc.collect()
+    before = _rss_mb()
+    loops = [make_loop(s) for s in _scenarios(n, 20)]
+    run_loops(loops, keep_series=False)
+    after = _rss_mb()
+    del loops
+    return (after - before) / n
+
+
+def sweep_time(out: str, batch: int, quick: bool) -> float:
+    from friwalk_mj.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec(
+        SCENARIO,
+        seeds=2 if quick else 10,
+        grid=SWEEP_GRID,
+        overrides=("duration=3",) if quick else (),
+    )
+    start = time.perf_counter()
+    result = run_sweep(spec, out, workers=1, progress=False, batch=batch)
+    wall = time.perf_counter() - start
+    if result.failed:
+        raise RuntimeError(f"{result.failed} runs of the benchmark sweep failed")
+    return wall
+
+
+def run(quick: bool = False) -> list[Result]:
+    from friwalk_mj.sweep.engine import DEFAULT_BATCH
+
+    results: list[Result] = []
+    sizes = QUICK_SIZES if quick else SIZES
+    walker_ticks = QUICK_WALKER_TICKS if quick else WALKER_TICKS
+    batched_loop(2, 20, 1)  # warm-up: imports, model compilation caches
+    print("N  threads  bare [sim-s/s]  loop [sim-s/s]  loop/bare", flush=True)
+    for n in sizes:
+        ticks = max(50, walker_ticks // n)
+        for nthread in THREADS:
+            bare_wall, bare_sim = bare_batch(n, ticks, nthread)
+            loop_wall, loop_sim = batched_loop(n, ticks, nthread)
+            bare_rate, loop_rate = bare_sim / bare_wall, loop_sim / loop_wall
+            ratio = loop_rate / bare_rate
+            print(f"{n:<3} {nthread:^7}  {bare_rate:14.0f}  {loop_rate:14.1f}  {ratio:9.3f}")
+            name = f"batch.loop_vs_bare.n{n}.t{nthread}"
+            note = f"{ticks} ticks; loop {loop_rate:.0f}, bare {bare_rate:.0f} sim-s/s"
+            if n == 32 and nthread == 1:
+                results.append(judged(name, ratio, "x", ">=", TARGET_RATIO, note))
+            else:
+                results.append(report(name, ratio, "x", note))
+            results.append(report(f"batch.loop_rate.n{n}.t{nthread}", loop_rate, "sim-s/s"))
+    per_walker = memory_per_walker(8 if quick else 32)
+    print(f"memory per walker: {per_walker:.1f} MB", flush=True)
+    results.append(report("batch.memory_per_walker", per_walker, "MB", "RSS added per walker"))
+
+    with tempfile.TemporaryDirectory(prefix="friwalk-bench-batch-") as tmp:
+        alone = sweep_time(os.path.join(tmp, "alone"), 1, quick)
+        batched = sweep_time(os.path.join(tmp, "batched"), DEFAULT_BATCH, quick)
+    speedup = alone / batched
+    print(f"2x3x{2 if quick else 10} sweep, 1 worker: one at a time {alone:.1f} s, batched "
+          f"{batched:.1f} s: {speedup:.2f}x", flush=True)  # fmt: skip
+    results.append(
+        judged(
+            "batch.sweep_speedup",
+            speedup,
+            "x",
+            ">=",
+            TARGET_SWEEP,
+            f"--batch {DEFAULT_BATCH} vs 1, one worker: {batched:.1f} s vs {alone:.1f} s",
+        )
+    )
+    return results
+
+
+def profile() -> None:
+    import cProfile
+    import pstats
+
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.batch.loop import run_loops
+
+    loops = [make_loop(s) for s in _scenarios(32, 200)]
+    profiler = cProfile.Profile()
+    profiler.enable()
+    run_loops(loops, keep_series=False)
+    profiler.disable()
+    pstats.Stats(profiler).sort_stats("tottime").print_stats(30)
+
+
+if __name__ == "__main__":
+    raise SystemExit(bench_main(run, profile=profile))
