@@ -40,6 +40,7 @@ SIMULATION = {
     "friwalk_mj.onboard",
     "friwalk_mj.records",
     "friwalk_mj.loop",
+    "friwalk_mj.batch",
     "friwalk_mj.metrics",
     "friwalk_mj.recording",
     "friwalk_mj.timeseries",

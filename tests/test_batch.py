@@ -169,3 +169,49 @@ def test_a_mujoco_warning_in_one_simulation_is_that_walkers_physics_error() -> N
     errors = physics.advance([0, 1], [5, 5])
     assert list(errors) == [0] and str(errors[0]) == str(alone.value)
     np.testing.assert_array_equal(scalar[1].data.qpos, batched[1].data.qpos)
+
+
+def test_batched_physics_is_bit_identical_to_mj_step() -> None:
+    """Walkers with every brake kind, lag, payload, floor and slope, under random pushes,
+    brake levels and holds, on 2 threads: the state after every tick equals the scalar
+    plant's to the bit (Batch.step is mj_step per simulation)."""
+    from friwalk_mj.batch.physics import BatchPhysics
+    from friwalk_mj.controllers.brakes import FrictionBrake, ViscousBrake
+    from friwalk_mj.mujoco_plant import MujocoPlant
+    from friwalk_mj.plant import BrakeCommand, HandleForces, Pose
+    from friwalk_mj.walker_spec import WalkerSpec
+
+    kinds = [
+        (WalkerSpec(), None),
+        (WalkerSpec(floor_friction=0.6), FrictionBrake(torque_max=0.5)),
+        (WalkerSpec(slope=0.05), ViscousBrake(b_max=2.0, time_constant=0.03)),
+        (WalkerSpec(payload_mass=5.0), None),
+        (WalkerSpec(payload_mass=9.0, payload_x=0.1), FrictionBrake(0.8, time_constant=0.02)),
+    ]
+
+    def plants() -> list[MujocoPlant]:
+        out = [MujocoPlant(walker=w, brake=b) for w, b in kinds]
+        for plant in out:
+            plant.reset(Pose(0.1, 0.2, 0.3))
+        return out
+
+    scalar, batched = plants(), plants()
+    physics = BatchPhysics(batched, nthread=2)
+    assert len(physics.groups) == 2  # with and without a payload body
+    for k in range(len(batched)):
+        physics.load(k)
+    rng = np.random.default_rng(0)
+    for tick in range(300):
+        for a, b in zip(scalar, batched, strict=True):
+            forces = HandleForces((rng.normal(15, 5), rng.normal(0, 2)), (rng.normal(15, 5), 0), 5)
+            command = BrakeCommand(rng.uniform(), rng.uniform(), tick % 100 > 80)
+            for plant in (a, b):
+                plant.apply_handle_forces(forces)
+                plant.set_brakes(command)
+        for plant in scalar:
+            plant.advance(5)
+        assert not physics.advance(list(range(len(batched))), [5] * len(batched))
+        for a, b in zip(scalar, batched, strict=True):
+            assert a.truth() == b.truth()
+            np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+            np.testing.assert_array_equal(a.data.qvel, b.data.qvel)

@@ -261,8 +261,8 @@ def run_loops(
                 except Exception as error:
                     errors[i] = error
                 w.wall += time.perf_counter() - start
-            for i, error in errors.items():
-                walkers[i].aborted = ("failed", error)
+            for i, failure in errors.items():
+                walkers[i].aborted = ("failed", failure)
                 end(i)
             active = [i for i in stepping if i not in errors]
     except KeyboardInterrupt as error:

@@ -141,7 +141,7 @@ class _Group:
         try:
             self.batch.step(rows, nstep=nstep)
         except mjbatch.SimulationError as error:
-            bad = {int(i) for i in error.ids}  # type: ignore[attr-defined]
+            bad = {int(i) for i in error.ids}
             for walker, row in zip(walkers, rows, strict=True):
                 if row in bad:
                     failed[walker] = PhysicsError(f"MuJoCo error: {self.batch.error(row)}")
