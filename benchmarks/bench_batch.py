@@ -9,8 +9,9 @@
   the ratio is taken side by side (bare, then loop, in one round). Judged: N = 32, 1 thread,
   >= 0.7. The walker-ticks per N are fixed (fewer ticks at larger N) so that every N costs
   about the same.
-- The 2 x 3 x 10 sweep of docs/sweep.md on one worker, batched (the default batch) against one
-  run at a time (``--batch 1``, the per-run engine), in fresh folders, alternated. Judged >= 3x.
+- The 2 x 3 x 10 sweep of docs/sweep.md on one worker, batched (``--batch 16``: jobs of 15
+  runs, the engine's at least 4 jobs per worker) against one run at a time (``--batch 1``, the
+  per-run engine), in fresh folders, one after the other. Judged >= 3x.
 - Memory per walker: resident memory added by N = 32 assembled loops and their batch, per walker.
 
 ``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
@@ -129,9 +130,10 @@ def sweep_time(out: str, batch: int, quick: bool) -> float:
     return wall
 
 
-def run(quick: bool = False) -> list[Result]:
-    from friwalk_mj.sweep.engine import DEFAULT_BATCH
+SWEEP_BATCH = 16
 
+
+def run(quick: bool = False) -> list[Result]:
     results: list[Result] = []
     sizes = QUICK_SIZES if quick else SIZES
     walker_ticks = QUICK_WALKER_TICKS if quick else WALKER_TICKS
@@ -158,7 +160,7 @@ def run(quick: bool = False) -> list[Result]:
 
     with tempfile.TemporaryDirectory(prefix="friwalk-bench-batch-") as tmp:
         alone = sweep_time(os.path.join(tmp, "alone"), 1, quick)
-        batched = sweep_time(os.path.join(tmp, "batched"), DEFAULT_BATCH, quick)
+        batched = sweep_time(os.path.join(tmp, "batched"), SWEEP_BATCH, quick)
     speedup = alone / batched
     print(f"2x3x{2 if quick else 10} sweep, 1 worker: one at a time {alone:.1f} s, batched "
           f"{batched:.1f} s: {speedup:.2f}x", flush=True)  # fmt: skip
@@ -169,7 +171,7 @@ def run(quick: bool = False) -> list[Result]:
             "x",
             ">=",
             TARGET_SWEEP,
-            f"--batch {DEFAULT_BATCH} vs 1, one worker: {batched:.1f} s vs {alone:.1f} s",
+            f"--batch {SWEEP_BATCH} vs 1, one worker: {batched:.1f} s vs {alone:.1f} s",
         )
     )
     return results

@@ -407,6 +407,12 @@ class MujocoPlant:
         friction brake's always, the viscous brake's while its locks hold."""
         return isinstance(self._actuation, FrictionActuation) or self._actuation.held
 
+    @property
+    def tip_check(self) -> tuple[int, float]:
+        """(chassis body id, cos of the static tip-over angle): :meth:`end_advance` reports a
+        tipped walker when ``data.xmat[chassis, 8]`` (R_zz) is below the cosine."""
+        return self._chassis, self._cos_tip
+
     def brake_step(self) -> None:
         """Advance the brake lag one physics step and apply its level (lagged brakes only)."""
         self._driver.step()

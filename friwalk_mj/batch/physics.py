@@ -56,6 +56,9 @@ STATE_FIELDS = (
 INPUT_FIELDS = ("ctrl", "xfrc_applied", "eq_active")
 # What a plant reads after a step when it reads no constraint forces.
 READ_FIELDS = ("qpos", "qvel", "xmat")
+# A state beyond this magnitude may overflow the plant's finiteness test (the squared norm of
+# qpos and qvel): such a walker is checked by the plant itself, as is every non-finite one.
+HUGE = 1e150
 
 
 def layout(model: mujoco.MjModel) -> tuple[tuple[str, int], ...]:
@@ -86,6 +89,18 @@ class _Group:
         self.reads = [(name, self.batch.bind(name)) for name in READ_FIELDS]
         self.time = self.state["time"]
         self.warnings = self.batch.warning  # (nsim, warnings, (lastinfo, number))
+        # Per row, the plant's MjData arrays (views, stable for the data's life) beside the
+        # batch's: what goes in before a call and what comes back after it.
+        self.sources = [
+            tuple((getattr(p.data, name), values) for name, values in self.inputs)
+            for p in self.plants
+        ]
+        self.tips = np.array([p.tip_check for p in self.plants])  # (chassis id, cos tip)
+        self.chassis = self.tips[:, 0].astype(np.int64)
+        self.targets = [
+            tuple((getattr(p.data, name), values) for name, values in self.reads)
+            for p in self.plants
+        ]
 
     def load(self, walker: int) -> None:
         """Copy the walker's whole state (after its reset) into its simulation's row."""
@@ -93,10 +108,18 @@ class _Group:
         for name, values in self.state.items():
             values[row] = getattr(data, name)
 
-    def step(self, walkers: Sequence[int], n_steps: int) -> dict[int, PhysicsError]:
+    def step(
+        self, walkers: Sequence[int], n_steps: int
+    ) -> tuple[dict[int, PhysicsError], list[int]]:
         """``n_steps`` physics steps of ``walkers`` (members of this group); the errors MuJoCo
-        raised, by walker. Walkers with a brake lag go one physics step per call, the lag
-        advanced before each (as ``MujocoPlant.advance``); the others in one call."""
+        raised, by walker, and the walkers that may fail the plant's checks. Walkers with a
+        brake lag go one physics step per call, the lag advanced before each (as
+        ``MujocoPlant.advance``); the others in one call.
+
+        The checks of ``MujocoPlant.end_advance`` (a warning, a non-finite state, a tipped
+        walker) are screened here for all walkers at once, conservatively (a warning, any
+        state component not within +-``HUGE``, R_zz below the tip cosine); only the walkers
+        screened out go through the plant's own check, which decides and words the error."""
         failed: dict[int, PhysicsError] = {}
         instant = [w for w in walkers if not self.plants[self.row[w]].lagged]
         lagged = [w for w in walkers if self.plants[self.row[w]].lagged]
@@ -106,24 +129,34 @@ class _Group:
             lagged = [w for w in lagged if w not in failed]
             if lagged:
                 self._call(lagged, 1, True, failed)
-        for walker in walkers:
-            if walker not in failed:
-                self._read(self.row[walker])
-        return failed
+        done = [w for w in walkers if w not in failed]
+        if not done:
+            return failed, []
+        rows = np.array([self.row[w] for w in done])
+        warned = self.warnings[rows, :, 1].any(axis=1)
+        qpos, qvel, xmat = (values[rows] for _, values in self.reads)
+        suspect = (
+            warned
+            | ~(np.abs(qpos) <= HUGE).all(axis=1)
+            | ~(np.abs(qvel) <= HUGE).all(axis=1)
+            | ~(xmat[np.arange(len(rows)), self.chassis[rows], 8] >= self.tips[rows, 1])
+        )
+        for row, warning in zip(rows.tolist(), warned.tolist(), strict=True):
+            self._read(row, warning)
+        return failed, [w for w, s in zip(done, suspect.tolist(), strict=True) if s]
 
-    def _read(self, row: int) -> None:
+    def _read(self, row: int, warned: bool) -> None:
         """Bring the plant's MjData up to its simulation's state (what the plant reads)."""
         plant = self.plants[row]
         data = plant.data
         if plant.reads_constraints:
             self.batch.get_data(row, data)
             return
-        for name, values in self.reads:
-            getattr(data, name)[...] = values[row]
+        for target, values in self.targets[row]:
+            target[...] = values[row]
         data.time = float(self.time[row])
-        warnings = self.warnings[row]
-        if warnings[:, 1].any():
-            for i, (lastinfo, number) in enumerate(warnings):
+        if warned:
+            for i, (lastinfo, number) in enumerate(self.warnings[row]):
                 data.warning[i].lastinfo, data.warning[i].number = int(lastinfo), int(number)
 
     def _call(
@@ -131,12 +164,10 @@ class _Group:
     ) -> None:
         rows = [self.row[w] for w in walkers]
         for row in rows:
-            plant = self.plants[row]
             if lag:
-                plant.brake_step()
-            data = plant.data
-            for name, values in self.inputs:
-                values[row] = getattr(data, name)
+                self.plants[row].brake_step()
+            for source, values in self.sources[row]:
+                values[row] = source
         self.batch.set_models(self.models)
         try:
             self.batch.step(rows, nstep=nstep)
@@ -180,13 +211,14 @@ class BatchPhysics:
                 errors[walker] = error
                 continue
             calls.setdefault((id(self._group_of[walker]), n), []).append(walker)
+        suspects: list[int] = []
         for (_, n), members in calls.items():
-            errors.update(self._group_of[members[0]].step(members, n))
-        for walker, t_start in starts.items():
-            if walker in errors:
-                continue
+            failed, suspect = self._group_of[members[0]].step(members, n)
+            errors.update(failed)
+            suspects += suspect
+        for walker in suspects:
             try:
-                self.plants[walker].end_advance(t_start)
+                self.plants[walker].end_advance(starts[walker])
             except Exception as error:
                 errors[walker] = error
         return errors

@@ -70,7 +70,8 @@ def add_batch_option(parser: argparse.ArgumentParser) -> None:
         type=int,
         metavar="N",
         help=f"runs stepped together per worker, one batched physics step per tick (default "
-        f"{DEFAULT_BATCH}; 1: one run at a time); the results do not depend on it",
+        f"{DEFAULT_BATCH}; 1 is one run at a time on the scalar loop); the results do not depend "
+        "on it",
     )
 
 

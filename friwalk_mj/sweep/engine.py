@@ -33,9 +33,11 @@ from friwalk_mj.sweep.folder import claim
 from friwalk_mj.sweep.spec import RunSpec, SweepError
 
 DONE_STATUSES = ("finished", "failed")
-# Runs per batch by default. (BENCHMARKS.md: the batched engine's gain over one run at a time
-# grows with N and levels off by N = 16-32; memory is a few MB per walker.)
-DEFAULT_BATCH = 16
+# Runs per batch by default: 1, one run at a time on the scalar loop, until the batched engine
+# pays. Its walkers' ticks still run per walker (only the physics is batched), and side by side
+# it measured 0.8-1.0x the per-run loop on one worker (BENCHMARKS.md, "Batched engine"); the
+# results are the same either way, so batching is asked for with --batch N.
+DEFAULT_BATCH = 1
 
 
 def check_batch(batch: object) -> None:
