@@ -96,21 +96,33 @@ def _rss_mb() -> float:
         return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def memory_per_walker(n: int = 32) -> float:
-    """Resident memory [MB] added per walker by ``n`` assembled loops, their batch and a few
-    ticks (what a batched sweep holds per run)."""
-    import gc
-
+def rss_after_loops(n: int) -> float:
+    """Resident memory [MB] of this process after assembling ``n`` loops and running them 20
+    ticks in one batch, with the loops still held."""
     from friwalk_mj.assembly import make_loop
     from friwalk_mj.batch.loop import run_loops
 
-    gc.collect()
-    before = _rss_mb()
     loops = [make_loop(s) for s in _scenarios(n, 20)]
     run_loops(loops, keep_series=False)
-    after = _rss_mb()
-    del loops
-    return (after - before) / n
+    return _rss_mb()
+
+
+def memory_per_walker(n: int = 32) -> float:
+    """Resident memory [MB] per walker: (RSS with n + 1 walkers - RSS with 1) / n, each in a
+    fresh process (what a batched sweep holds per run)."""
+    import subprocess
+    import sys
+
+    def rss(count: int) -> float:
+        code = (
+            f"from friwalk_mj.benchmarks.bench_batch import rss_after_loops as r; print(r({count}))"
+        )
+        out = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        )
+        return float(out.stdout.split()[-1])
+
+    return (rss(n + 1) - rss(1)) / n
 
 
 def sweep_time(out: str, batch: int, quick: bool) -> float:
@@ -156,7 +168,8 @@ def run(quick: bool = False) -> list[Result]:
             results.append(report(f"batch.loop_rate.n{n}.t{nthread}", loop_rate, "sim-s/s"))
     per_walker = memory_per_walker(8 if quick else 32)
     print(f"memory per walker: {per_walker:.1f} MB", flush=True)
-    results.append(report("batch.memory_per_walker", per_walker, "MB", "RSS added per walker"))
+    note = f"RSS, {8 if quick else 32} walkers more, fresh processes"
+    results.append(report("batch.memory_per_walker", per_walker, "MB", note))
 
     with tempfile.TemporaryDirectory(prefix="friwalk-bench-batch-") as tmp:
         alone = sweep_time(os.path.join(tmp, "alone"), 1, quick)

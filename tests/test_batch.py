@@ -215,3 +215,61 @@ def test_batched_physics_is_bit_identical_to_mj_step() -> None:
             assert a.truth() == b.truth()
             np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
             np.testing.assert_array_equal(a.data.qvel, b.data.qvel)
+
+
+def test_a_user_controller_runs_per_walker_and_its_error_fails_only_its_run(tmp_path) -> None:
+    """A controller written against the scalar interface, from a file, runs inside the batch;
+    one that raises at t = 0.5 s fails its own run (as alone), the others finish unchanged."""
+    good = tmp_path / "good.py"
+    good.write_text(
+        "def make(context):\n"
+        "    class Half:\n"
+        "        def step(self, obs):\n"
+        "            return (0.5, 0.0) if obs.l > 0 else (0.0, 0.5)\n"
+        "    return Half()\n"
+    )
+    bad = tmp_path / "bad.py"
+    bad.write_text(
+        "def make(context):\n"
+        "    class Bad:\n"
+        "        def step(self, obs):\n"
+        "            if obs.t > 0.5:\n"
+        "                raise ValueError('broken')\n"
+        "            return (0.0, 0.0)\n"
+        "    return Bad()\n"
+    )
+    base = _short(scenarios.get("s-curve"), 1.5)
+    runs = [
+        dataclasses.replace(base, controller=f"{good}:make"),
+        dataclasses.replace(base, controller=f"{bad}:make"),
+        base,
+    ]
+    outcomes = run_loops([make_loop(s) for s in runs])
+    assert isinstance(outcomes[1], RunAborted) and outcomes[1].status == "failed"
+    assert "broken" in str(outcomes[1].cause)
+    assert_agree(runs)
+
+
+def test_should_stop_interrupts_every_walker_as_it_would_each_run_alone() -> None:
+    """Asked once per tick: after 57 ticks every walker is interrupted with the partial run
+    that a scalar run stopped after 57 ticks has."""
+    base = _short(scenarios.get("paper-cooperative"), 2.0)
+    runs = [base, dataclasses.replace(base, seed=5, control_period=0.02)]
+
+    def stopper() -> Any:
+        asked = [0]
+
+        def should_stop() -> bool:
+            asked[0] += 1
+            return asked[0] > 57
+
+        return should_stop
+
+    outcomes = run_loops([make_loop(s) for s in runs], should_stop=stopper())
+    for scenario, outcome in zip(runs, outcomes, strict=True):
+        assert isinstance(outcome, RunAborted) and outcome.status == "interrupted"
+        with pytest.raises(RunAborted) as alone:
+            simulate(scenario, should_stop=stopper())
+        assert alone.value.status == "interrupted"
+        assert len(outcome.result.series["t"]) == 57
+        assert not differences(alone.value.result, outcome.result)
