@@ -217,9 +217,15 @@ def test_batched_physics_is_bit_identical_to_mj_step() -> None:
             np.testing.assert_array_equal(a.data.qvel, b.data.qvel)
 
 
-def test_a_user_controller_runs_per_walker_and_its_error_fails_only_its_run(tmp_path) -> None:
+def test_a_user_controller_runs_per_walker_and_its_error_fails_only_its_run(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A controller written against the scalar interface, from a file, runs inside the batch;
     one that raises at t = 0.5 s fails its own run (as alone), the others finish unchanged."""
+    import sys
+
+    # The files' modules go into a copy of sys.modules, so that no other test finds them.
+    monkeypatch.setattr(sys, "modules", dict(sys.modules))
     good = tmp_path / "good.py"
     good.write_text(
         "def make(context):\n"
