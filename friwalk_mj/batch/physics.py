@@ -14,7 +14,10 @@ Walkers whose models give ``MjData`` the same layout (same sizes: a payload adds
 walkers with and without one differ) share one batch; each simulation runs on its walker's own
 compiled model (``Batch.set_models``), so payload, floor friction, slope, brake gain and the
 fields the brakes edit every tick (``dof_frictionloss``, the locks' ``eq_data``) are the
-walker's own, set again before every step because the plant edits them in place.
+walker's own, set again before every step because the plant edits them in place. Caller
+models rather than ``expand`` of the fields that differ: a walker's compiled model is its model
+by construction (derived constants included, no ``set_const``), and nothing has to list which
+fields a walker spec or a brake changes.
 
 A step is ``mj_step`` per simulation: the batch's result is bit-identical to the scalar plant's
 (``tests/test_batch.py`` checks the whole closed loop to 1e-9; measured identical to the bit).
