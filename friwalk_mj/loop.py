@@ -263,10 +263,12 @@ class LoopRun:
         oracle = TruthSample(truth.wheel_speed_left, truth.wheel_speed_right, *tau_h)
         return loop.onboard.observe(measured, encoder_valid, pose_valid, oracle)
 
-    def act(self, obs: Observation, out: object) -> None:
+    def act(self, obs: Observation, out: object, integrate: bool = True) -> None:
         """The second half of the tick :meth:`observe` began: a controller's output ``out`` for
         ``obs`` through the safety monitor to the brakes, the tick recorded, completion tested,
-        one control period integrated (unless completed).
+        one control period integrated (unless completed). ``integrate=False`` leaves the period
+        to the caller, which then integrates the plant itself unless ``completion_time`` is set
+        (a batched engine steps many plants at once: ``friwalk_mj.batch``).
 
         Raises:
             ControllerError: ``out`` is not a brake command.
@@ -351,7 +353,8 @@ class LoopRun:
                 self.completion_time = truth.t
                 self.done = True
                 return
-        loop.plant.advance(loop.substeps)
+        if integrate:
+            loop.plant.advance(loop.substeps)
         self.done = self._ticks_left <= 0
 
     def _flush(self) -> None:
@@ -371,9 +374,10 @@ class LoopRun:
                 if not keep_first_error:
                     raise
 
-    def result(self) -> RunResult:
-        """The run's metrics and (if kept) series so far; call :meth:`close` first."""
-        wall_time = time.perf_counter() - self._wall_start
+    def result(self, wall_time_s: float | None = None) -> RunResult:
+        """The run's metrics and (if kept) series so far; call :meth:`close` first.
+        ``wall_time_s``: the run's own share of the wall time (default: all since the start)."""
+        wall_time = time.perf_counter() - self._wall_start if wall_time_s is None else wall_time_s
         return RunResult(
             self._metrics.result(self.completion_time, wall_time, self.loop.injected),
             self._buffer.series(),

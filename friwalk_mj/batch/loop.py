@@ -1,0 +1,169 @@
+"""Many closed loops in lockstep: one batched physics step per control tick for all walkers.
+
+Each walker is a :class:`~friwalk_mj.loop.ClosedLoop` as ``assembly.make_loop`` builds it, and
+runs the tick of ``ClosedLoop.run`` on its own pieces (person, sensors, faults, on-board
+computer, metrics, sinks: the scalar objects, unchanged); the MuJoCo walkers' physics of the
+tick is one call of :class:`~friwalk_mj.batch.physics.BatchPhysics` for all of them (other
+plants advance on their own). Walkers may differ in everything a scenario sets, control period
+and duration included: each advances its own substeps per tick and stops at its own end.
+
+A walker that completes its path, reaches its duration or fails stops costing time; its outcome
+is handed to ``on_done`` at once (the sweep writes its files then). One walker's error (physics,
+controller, a sink) is that run's failure only, as ``ClosedLoop.run`` would report it alone:
+``RunAborted("failed", ...)`` with the partial result. ``should_stop`` and Ctrl-C interrupt
+every walker still running (``RunAborted("interrupted", ...)``).
+
+The tick (person, sensors, faults, on-board computer, the record, completion) is the scalar
+loop's own code, ``LoopRun.observe`` and ``LoopRun.act(..., integrate=False)``, with only the
+integration taken out, so the batched run is the scalar run: ``tests/test_batch.py`` checks
+every metric to 1e-9 relative and every per-tick series to 1e-9 absolute on every registered
+scenario and on randomised ones (measured: identical to the bit).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+from friwalk_mj.loop import (
+    BlockSink,
+    ClosedLoop,
+    RunAborted,
+    RunResult,
+)
+from friwalk_mj.mujoco_plant import MujocoPlant
+
+Outcome = RunResult | BaseException
+"""A walker's outcome: its result, or the ``RunAborted`` (or a sink's own error) that a scalar
+``ClosedLoop.run`` would have raised."""
+
+
+class _Walker:
+    """One closed loop's run (:class:`~friwalk_mj.loop.LoopRun`) and its bookkeeping in the
+    batch: its own wall time and how it ended."""
+
+    def __init__(self, loop: ClosedLoop, sinks: Sequence[BlockSink], keep_series: bool) -> None:
+        self.loop = loop
+        self.run = loop.start(sinks, keep_series=keep_series)
+        self.aborted: tuple[str, BaseException] | None = None
+        self.wall = 0.0
+        self.done = False
+
+    def tick(self) -> bool:
+        """The tick of ``ClosedLoop.run`` up to the physics; False when the run ends here
+        (completed in this tick, or out of ticks before it)."""
+        run = self.run
+        if run.done:
+            return False
+        obs = run.observe()
+        run.act(obs, self.loop.onboard.decide(obs), integrate=False)
+        return run.completion_time is None
+
+    def finish(self) -> Outcome:
+        """The run's outcome, after the last flush (as at the end of ``ClosedLoop.run``)."""
+        self.done = True
+        outcome: BaseException | None = None
+        try:
+            self.run.close(keep_first_error=self.aborted is not None)
+        except Exception as error:
+            outcome = error  # a sink's error of its own
+        result = self.run.result(self.wall)
+        if outcome is not None:
+            return outcome
+        if self.aborted is not None:
+            status, cause = self.aborted
+            aborted = RunAborted(status, cause, result)
+            aborted.__cause__ = cause
+            return aborted
+        return result
+
+
+def run_loops(
+    loops: Sequence[ClosedLoop],
+    sinks: Sequence[Sequence[BlockSink]] | None = None,
+    *,
+    keep_series: bool = True,
+    should_stop: Callable[[], bool] | None = None,
+    nthread: int = 1,
+    on_done: Callable[[int, Outcome], None] | None = None,
+) -> list[Outcome]:
+    """Run ``loops`` in lockstep to their ends; return each one's outcome, in order.
+
+    Args:
+        loops: the closed loops (each used once).
+        sinks: each loop's block sinks (default none).
+        keep_series: keep every walker's per-tick series in memory.
+        should_stop: asked once per tick; True interrupts every walker still running.
+        nthread: MuJoCo threads that step the batch.
+        on_done: called with (index, outcome) as each walker ends, in the order they end.
+
+    A walker's wall time (``wall_time_s``) is the time of its own ticks plus its share of the
+    batched physics steps it took part in.
+    """
+    sinks = sinks if sinks is not None else [()] * len(loops)
+    walkers = [_Walker(loop, s, keep_series) for loop, s in zip(loops, sinks, strict=True)]
+    batched = [i for i, w in enumerate(walkers) if isinstance(w.loop.plant, MujocoPlant)]
+    physics = None
+    if batched:
+        from friwalk_mj.batch.physics import BatchPhysics
+
+        physics = BatchPhysics([walkers[i].loop.plant for i in batched], nthread)  # type: ignore[misc]
+        for k in range(len(batched)):
+            physics.load(k)
+    slot = {walker: k for k, walker in enumerate(batched)}
+    outcomes: list[Outcome | None] = [None] * len(walkers)
+
+    def end(i: int) -> None:
+        outcomes[i] = outcome = walkers[i].finish()
+        if on_done is not None:
+            on_done(i, outcome)
+
+    active = list(range(len(walkers)))
+    try:
+        while active:
+            if should_stop is not None and should_stop():
+                raise KeyboardInterrupt("stop requested")
+            stepping: list[int] = []
+            for i in active:
+                w = walkers[i]
+                start = time.perf_counter()
+                try:
+                    going = w.tick()
+                except Exception as error:
+                    w.aborted, going = ("failed", error), False
+                w.wall += time.perf_counter() - start
+                if going:
+                    stepping.append(i)
+                else:
+                    end(i)
+            start = time.perf_counter()
+            errors: dict[int, Exception] = {}
+            in_batch = [i for i in stepping if i in slot]
+            if physics is not None and in_batch:
+                failed = physics.advance(
+                    [slot[i] for i in in_batch], [walkers[i].loop.substeps for i in in_batch]
+                )
+                errors = {batched[k]: error for k, error in failed.items()}
+            share = (time.perf_counter() - start) / max(1, len(in_batch))
+            for i in in_batch:
+                walkers[i].wall += share
+            for i in stepping:
+                if i in slot:
+                    continue
+                w = walkers[i]
+                start = time.perf_counter()
+                try:
+                    w.loop.plant.advance(w.loop.substeps)
+                except Exception as error:
+                    errors[i] = error
+                w.wall += time.perf_counter() - start
+            for i, failure in errors.items():
+                walkers[i].aborted = ("failed", failure)
+                end(i)
+            active = [i for i in stepping if i not in errors]
+    except KeyboardInterrupt as error:
+        for i in active:
+            if not walkers[i].done:
+                walkers[i].aborted = ("interrupted", error)
+                end(i)
+    return [outcome for outcome in outcomes if outcome is not None]

@@ -1,0 +1,227 @@
+"""Many MuJoCo walkers stepped together on ``mujoco.batch.Batch``.
+
+Each walker stays a :class:`~friwalk_mj.mujoco_plant.MujocoPlant` with its own model and
+``MjData``: its inputs (brake levels, locks, the handle wrench) are set and its truth and checks
+read exactly as in a single run. Only the physics moves: instead of ``mj_step`` on the plant's
+data, the walker's row of a persistent batch is stepped, with the others on MuJoCo's threads
+(GIL released). Back into the plant's ``MjData`` come what the plant reads: the state
+(``qpos``, ``qvel``, ``time``), the chassis orientation the tip-over check reads (``xmat``) and
+the warning counters, from the batch's bound arrays (a few microseconds); the whole ``MjData``
+(``Batch.get_data``: 20-300 us measured, it copies the arena) only for walkers whose truth reads
+constraint forces (``MujocoPlant.reads_constraints``: the friction brake, held locks).
+
+Walkers whose models give ``MjData`` the same layout (same sizes: a payload adds a body, so
+walkers with and without one differ) share one batch; each simulation runs on its walker's own
+compiled model (``Batch.set_models``), so payload, floor friction, slope, brake gain and the
+fields the brakes edit every tick (``dof_frictionloss``, the locks' ``eq_data``) are the
+walker's own, set again before every step because the plant edits them in place. Caller
+models rather than ``expand`` of the fields that differ: a walker's compiled model is its model
+by construction (derived constants included, no ``set_const``), and nothing has to list which
+fields a walker spec or a brake changes.
+
+A step is ``mj_step`` per simulation: the batch's result is bit-identical to the scalar plant's
+(``tests/test_batch.py`` checks the whole closed loop to 1e-9; measured identical to the bit).
+A simulation in which MuJoCo raises an error keeps its state (``SimulationError``) and becomes
+that walker's :class:`~friwalk_mj.plant.PhysicsError`; the others go on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import mujoco.batch as mjbatch
+import numpy as np
+
+from friwalk_mj.mujoco_plant import MujocoPlant
+from friwalk_mj.plant import PhysicsError
+
+# The MjData fields a step starts from (the state of mj_getState's mjSTATE_INTEGRATION): copied
+# into a simulation's row when its walker is reset.
+STATE_FIELDS = (
+    "time",
+    "qpos",
+    "qvel",
+    "act",
+    "history",
+    "qacc_warmstart",
+    "ctrl",
+    "qfrc_applied",
+    "xfrc_applied",
+    "eq_active",
+    "mocap_pos",
+    "mocap_quat",
+    "userdata",
+    "plugin_state",
+    "plastic",
+)
+# What a plant writes between steps (brake controls, the handle wrench, the holding locks).
+INPUT_FIELDS = ("ctrl", "xfrc_applied", "eq_active")
+# What a plant reads after a step when it reads no constraint forces.
+READ_FIELDS = ("qpos", "qvel", "xmat")
+# A state beyond this magnitude may overflow the plant's finiteness test (the squared norm of
+# qpos and qvel): such a walker is checked by the plant itself, as is every non-finite one.
+HUGE = 1e150
+
+
+def layout(model: mujoco.MjModel) -> tuple[tuple[str, int], ...]:
+    """The sizes that fix ``MjData``'s layout: models with equal layouts can share a batch."""
+    return tuple(
+        (name, int(getattr(model, name)))
+        for name in sorted(dir(model))
+        if name.startswith("n") and isinstance(getattr(model, name, None), int)
+    )
+
+
+class _Group:
+    """One persistent batch of walkers with one layout."""
+
+    def __init__(self, plants: Sequence[MujocoPlant], members: list[int], nthread: int) -> None:
+        self.members = members  # indices into the engine's plants
+        self.row = {walker: row for row, walker in enumerate(members)}
+        self.plants = [plants[i] for i in members]
+        self.batch = mjbatch.Batch(
+            self.plants[0].model, len(members), nthread=nthread, persistent=True
+        )
+        present = {
+            name for name in STATE_FIELDS if np.asarray(getattr(self.plants[0].data, name)).size
+        }
+        self.state = {name: self.batch.bind(name) for name in STATE_FIELDS if name in present}
+        self.inputs = [(name, self.state[name]) for name in INPUT_FIELDS if name in present]
+        self.models = tuple(p.model for p in self.plants)
+        self.reads = [(name, self.batch.bind(name)) for name in READ_FIELDS]
+        self.time = self.state["time"]
+        self.warnings = self.batch.warning  # (nsim, warnings, (lastinfo, number))
+        # Per row, the plant's MjData arrays (views, stable for the data's life) beside the
+        # batch's: what goes in before a call and what comes back after it.
+        self.sources = [
+            tuple((getattr(p.data, name), values) for name, values in self.inputs)
+            for p in self.plants
+        ]
+        self.tips = np.array([p.tip_check for p in self.plants])  # (chassis id, cos tip)
+        self.chassis = self.tips[:, 0].astype(np.int64)
+        self.targets = [
+            tuple((getattr(p.data, name), values) for name, values in self.reads)
+            for p in self.plants
+        ]
+
+    def load(self, walker: int) -> None:
+        """Copy the walker's whole state (after its reset) into its simulation's row."""
+        row, data = self.row[walker], self.plants[self.row[walker]].data
+        for name, values in self.state.items():
+            values[row] = getattr(data, name)
+
+    def step(
+        self, walkers: Sequence[int], n_steps: int
+    ) -> tuple[dict[int, PhysicsError], list[int]]:
+        """``n_steps`` physics steps of ``walkers`` (members of this group); the errors MuJoCo
+        raised, by walker, and the walkers that may fail the plant's checks. Walkers with a
+        brake lag go one physics step per call, the lag advanced before each (as
+        ``MujocoPlant.advance``); the others in one call.
+
+        The checks of ``MujocoPlant.end_advance`` (a warning, a non-finite state, a tipped
+        walker) are screened here for all walkers at once, conservatively (a warning, any
+        state component not within +-``HUGE``, R_zz below the tip cosine); only the walkers
+        screened out go through the plant's own check, which decides and words the error."""
+        failed: dict[int, PhysicsError] = {}
+        instant = [w for w in walkers if not self.plants[self.row[w]].lagged]
+        lagged = [w for w in walkers if self.plants[self.row[w]].lagged]
+        if instant:
+            self._call(instant, n_steps, False, failed)
+        for _ in range(n_steps if lagged else 0):
+            lagged = [w for w in lagged if w not in failed]
+            if lagged:
+                self._call(lagged, 1, True, failed)
+        done = [w for w in walkers if w not in failed]
+        if not done:
+            return failed, []
+        rows = np.array([self.row[w] for w in done])
+        warned = self.warnings[rows, :, 1].any(axis=1)
+        qpos, qvel, xmat = (values[rows] for _, values in self.reads)
+        suspect = (
+            warned
+            | ~(np.abs(qpos) <= HUGE).all(axis=1)
+            | ~(np.abs(qvel) <= HUGE).all(axis=1)
+            | ~(xmat[np.arange(len(rows)), self.chassis[rows], 8] >= self.tips[rows, 1])
+        )
+        for row, warning in zip(rows.tolist(), warned.tolist(), strict=True):
+            self._read(row, warning)
+        return failed, [w for w, s in zip(done, suspect.tolist(), strict=True) if s]
+
+    def _read(self, row: int, warned: bool) -> None:
+        """Bring the plant's MjData up to its simulation's state (what the plant reads)."""
+        plant = self.plants[row]
+        data = plant.data
+        if plant.reads_constraints:
+            self.batch.get_data(row, data)
+            return
+        for target, values in self.targets[row]:
+            target[...] = values[row]
+        data.time = float(self.time[row])
+        if warned:
+            for i, (lastinfo, number) in enumerate(self.warnings[row]):
+                data.warning[i].lastinfo, data.warning[i].number = int(lastinfo), int(number)
+
+    def _call(
+        self, walkers: list[int], nstep: int, lag: bool, failed: dict[int, PhysicsError]
+    ) -> None:
+        rows = [self.row[w] for w in walkers]
+        for row in rows:
+            if lag:
+                self.plants[row].brake_step()
+            for source, values in self.sources[row]:
+                values[row] = source
+        self.batch.set_models(self.models)
+        try:
+            self.batch.step(rows, nstep=nstep)
+        except mjbatch.SimulationError as error:
+            bad = {int(i) for i in error.ids}
+            for walker, row in zip(walkers, rows, strict=True):
+                if row in bad:
+                    failed[walker] = PhysicsError(f"MuJoCo error: {self.batch.error(row)}")
+
+
+class BatchPhysics:
+    """The physics of many :class:`MujocoPlant` walkers, in one batch per layout.
+
+    Args:
+        plants: the walkers (each used only through this engine's :meth:`advance` from now on).
+        nthread: MuJoCo threads per batch (0: all CPUs).
+    """
+
+    def __init__(self, plants: Sequence[MujocoPlant], nthread: int = 1) -> None:
+        self.plants = list(plants)
+        by_layout: dict[tuple[tuple[str, int], ...], list[int]] = {}
+        for i, plant in enumerate(self.plants):
+            by_layout.setdefault(layout(plant.model), []).append(i)
+        self.groups = [_Group(self.plants, members, nthread) for members in by_layout.values()]
+        self._group_of = {i: g for g in self.groups for i in g.members}
+
+    def load(self, walker: int) -> None:
+        """Take the walker's state as it is now (call after its ``reset``)."""
+        self._group_of[walker].load(walker)
+
+    def advance(self, walkers: Sequence[int], n_steps: Sequence[int]) -> dict[int, Exception]:
+        """Advance each walker ``n_steps[k]`` physics steps with its held inputs, as its
+        ``MujocoPlant.advance`` would; return the walkers that failed and their PhysicsError."""
+        starts: dict[int, float] = {}
+        errors: dict[int, Exception] = {}
+        calls: dict[tuple[int, int], list[int]] = {}
+        for walker, n in zip(walkers, n_steps, strict=True):
+            try:
+                starts[walker] = self.plants[walker].begin_advance(n)
+            except Exception as error:
+                errors[walker] = error
+                continue
+            calls.setdefault((id(self._group_of[walker]), n), []).append(walker)
+        suspects: list[int] = []
+        for (_, n), members in calls.items():
+            failed, suspect = self._group_of[members[0]].step(members, n)
+            errors.update(failed)
+            suspects += suspect
+        for walker in suspects:
+            try:
+                self.plants[walker].end_advance(starts[walker])
+            except Exception as error:
+                errors[walker] = error
+        return errors
