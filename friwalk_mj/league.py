@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -293,20 +293,7 @@ def run_league(
             files["league.png"] = out / "league.png"
         except Exception as error:  # a figure is a convenience: never lose the tables for it
             print(f"friwalk league: league.png not written: {error}", file=sys.stderr)
-        write_json(
-            out / "league.json",
-            {
-                "definition": defined,
-                "spec": asdict(spec),
-                "runs": [{"id": r.id, "overrides": list(r.overrides)} for r in runs],
-                "backend": execution.backend,
-                "workers": execution.workers,
-                "skipped": execution.skipped,
-                "ran": execution.ran,
-                "interrupted": execution.interrupted,
-                "wall_time_s": execution.wall_time_s,
-            },
-        )
+        write_json(out / "league.json", execution.manifest(defined, spec, runs))
         files["league.json"] = out / "league.json"
 
     execution = execute_runs(

@@ -58,7 +58,7 @@ list and the sweep's wall time).
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -170,19 +170,7 @@ def run_sweep(
         files.update(write_outputs(spec, runs, rows, out))
         write_json(
             out / "sweep.json",
-            {
-                "definition": defined,
-                "spec": asdict(spec),
-                "base_scenario": to_dict(runs[0].base),
-                "runs": [{"id": run.id, "overrides": list(run.overrides)} for run in runs],
-                "backend": execution.backend,
-                "workers": execution.workers,
-                "scheduler": execution.scheduler,
-                "skipped": execution.skipped,
-                "ran": execution.ran,
-                "interrupted": execution.interrupted,
-                "wall_time_s": execution.wall_time_s,
-            },
+            execution.manifest(defined, spec, runs, base_scenario=to_dict(runs[0].base)),
         )
         files["sweep.json"] = out / "sweep.json"
 

@@ -13,7 +13,7 @@ import functools
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +76,26 @@ class Execution:
     workers: int | None
     scheduler: str | None
     interrupted: bool
+
+    def manifest(
+        self, definition: dict[str, Any], spec: Any, runs: Sequence[RunSpec], **extra: Any
+    ) -> dict[str, Any]:
+        """The content of a sweep's or league's manifest (``sweep.json``, ``league.json``): its
+        ``definition``, its ``spec`` (a dataclass), ``extra`` entries, the runs' ids and overrides
+        and how this execution went."""
+        return {
+            "definition": definition,
+            "spec": asdict(spec),
+            **extra,
+            "runs": [{"id": run.id, "overrides": list(run.overrides)} for run in runs],
+            "backend": self.backend,
+            "workers": self.workers,
+            "scheduler": self.scheduler,
+            "skipped": self.skipped,
+            "ran": self.ran,
+            "interrupted": self.interrupted,
+            "wall_time_s": self.wall_time_s,
+        }
 
 
 Writer = Callable[[Execution], None]
