@@ -12,6 +12,9 @@
 - The 2 x 3 x 10 sweep of docs/sweep.md on one worker, batched (``--batch 16``: jobs of 15
   runs, the engine's at least 4 jobs per worker) against one run at a time (``--batch 1``, the
   per-run engine), in fresh folders, one after the other. Judged >= 3x.
+- Physics glue: ``BatchPhysics.advance`` less the time inside ``Batch.step``, per walker-tick
+  at N = 32, as it is (state, xmat and sensordata from bound arrays) and with every walker's
+  whole ``MjData`` brought back (what reading the contacts for the rear loads cost), side by side.
 - Memory per walker: resident memory added by N = 32 assembled loops and their batch, per walker.
 
 ``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
@@ -91,6 +94,53 @@ def bare_batch(n: int, ticks: int, nthread: int) -> tuple[float, float]:
     return wall, n * ticks * scenario.control_period
 
 
+def physics_glue(n: int, ticks: int, whole_data: bool) -> float:
+    """The batched physics' glue per walker-tick [us]: ``BatchPhysics.advance`` less the time
+    inside ``Batch.step``, for ``n`` paper-cooperative walkers pushed with 20 N per handle and
+    braked at level 0.3 (viscous brake, locks off). ``whole_data``: bring every walker's whole
+    ``MjData`` back as when the truth read the contacts (before the rear-load touch sensors),
+    for the before/after figure."""
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.batch.physics import BatchPhysics
+    from friwalk_mj.mujoco_plant import MujocoPlant
+    from friwalk_mj.plant import BrakeCommand, HandleForces
+
+    loops = [make_loop(s) for s in _scenarios(n, ticks)]
+    plants = [loop.plant for loop in loops]
+    for plant in plants:
+        if not isinstance(plant, MujocoPlant):
+            raise RuntimeError("the glue benchmark needs MuJoCo walkers")
+        plant.set_brakes(BrakeCommand(0.3, 0.3))
+        plant.apply_handle_forces(HandleForces((20.0, 0.0), (20.0, 0.0)))
+    physics = BatchPhysics(plants)  # type: ignore[arg-type]
+    for k in range(n):
+        physics.load(k)
+    inside = [0.0]
+    for group in physics.groups:
+        step = group.batch.step
+
+        def timed(*args: Any, _step: Any = step, **kwargs: Any) -> None:
+            start = time.perf_counter()
+            _step(*args, **kwargs)
+            inside[0] += time.perf_counter() - start
+
+        group.batch.step = timed  # type: ignore[method-assign]
+    original = MujocoPlant.reads_constraints
+    walkers, n_steps = list(range(n)), [loops[0].substeps] * n
+    try:
+        if whole_data:
+            MujocoPlant.reads_constraints = property(lambda self: True)  # type: ignore[assignment,method-assign]
+        with gc_paused():
+            start = time.perf_counter()
+            for _ in range(ticks):
+                if physics.advance(walkers, n_steps):
+                    raise RuntimeError("a glue benchmark walker failed")
+            wall = time.perf_counter() - start
+    finally:
+        MujocoPlant.reads_constraints = original  # type: ignore[method-assign]
+    return (wall - inside[0]) / (n * ticks) * 1e6
+
+
 def _rss_mb() -> float:
     with open("/proc/self/statm") as handle:
         return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
@@ -166,6 +216,14 @@ def run(quick: bool = False) -> list[Result]:
             else:
                 results.append(report(name, ratio, "x", note))
             results.append(report(f"batch.loop_rate.n{n}.t{nthread}", loop_rate, "sim-s/s"))
+    glue_n, glue_ticks = 32, 20 if quick else 100
+    glue_whole = physics_glue(glue_n, glue_ticks, True)
+    glue_bound = physics_glue(glue_n, glue_ticks, False)
+    print(f"physics glue per walker-tick at N = {glue_n}: {glue_bound:.1f} us (whole MjData "
+          f"back: {glue_whole:.1f} us)", flush=True)  # fmt: skip
+    results.append(
+        report("batch.glue_us", glue_bound, "us", f"whole MjData back: {glue_whole:.1f} us")
+    )
     per_walker = memory_per_walker(8 if quick else 32)
     print(f"memory per walker: {per_walker:.1f} MB", flush=True)
     note = f"RSS, {8 if quick else 32} walkers more, fresh processes"

@@ -69,6 +69,13 @@ WHEEL_SPEED_SENSOR_RIGHT = "wheel_speed_right"
 ACCELEROMETER_SENSOR = "imu_accel"
 GYRO_SENSOR = "imu_gyro"
 
+# Added by load_model with a WalkerSpec (the plant's instruments, not in the plain MJCF): a
+# touch sensor per rear wheel, the floor's normal force on it (the truth's rear_load_*).
+REAR_LOAD_SITE_LEFT = "rear_load_left"
+REAR_LOAD_SITE_RIGHT = "rear_load_right"
+REAR_LOAD_SENSOR_LEFT = "rear_load_left"
+REAR_LOAD_SENSOR_RIGHT = "rear_load_right"
+
 # Keyframes.
 HOME_KEYFRAME = "home"
 
@@ -113,6 +120,43 @@ def _apply_walker(spec: mujoco.MjSpec, walker: WalkerSpec) -> None:
     spec.option.gravity = list(walker.gravity)
     if walker.caster_trail is not None:
         _set_caster_trail(spec, walker.caster_trail)
+    _add_rear_load_sensors(spec)
+
+
+def _add_rear_load_sensors(spec: mujoco.MjSpec) -> None:
+    """A touch sensor on each rear wheel body: the sum of the normal forces (the first row of
+    ``mj_contactForce``) of the contacts of that body whose point lies in the sensor's site
+    volume, contacts without constraint rows or with no positive normal force adding nothing.
+    The site is a sphere about the hub of ten wheel radii: every contact point of the wheel
+    (within a radius of the hub, plus the penetration) lies inside it, so the sensor reads the
+    wheel's whole normal load. Sites and sensors leave the dynamics unchanged; the value is in
+    ``sensordata``, which a batched engine can read without the contact arrays."""
+    sides = (
+        (REAR_WHEEL_BODY_LEFT, REAR_WHEEL_GEOM_LEFT, REAR_LOAD_SITE_LEFT, REAR_LOAD_SENSOR_LEFT),
+        (
+            REAR_WHEEL_BODY_RIGHT,
+            REAR_WHEEL_GEOM_RIGHT,
+            REAR_LOAD_SITE_RIGHT,
+            REAR_LOAD_SENSOR_RIGHT,
+        ),
+    )
+    for body_name, geom_name, site_name, sensor_name in sides:
+        body, geom = spec.body(body_name), spec.geom(geom_name)
+        if body is None or geom is None:
+            raise ModelError(f"model has no rear wheel body and geom named {body_name!r}")
+        body.add_site(
+            name=site_name,
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[10.0 * float(geom.size[0]), 0.0, 0.0],
+            group=5,
+            rgba=[0.0, 0.0, 0.0, 0.0],
+        )
+        spec.add_sensor(
+            name=sensor_name,
+            type=mujoco.mjtSensor.mjSENS_TOUCH,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=site_name,
+        )
 
 
 def _set_caster_trail(spec: mujoco.MjSpec, trail: float) -> None:
@@ -146,7 +190,8 @@ def load_model(path: Path | str = SCENE_XML, walker: WalkerSpec | None = None) -
     ``walker=None`` compiles the file as written. With a spec the payload (if any) is a
     joint-less body ``payload`` on the chassis with a point mass, the floor and all four wheel
     geoms get friction ``floor_friction`` (MuJoCo takes the larger of the two geoms' values),
-    and ``option.gravity`` is tilted by ``slope``. The keyframe ``home`` is kept (at a slope or
+    and ``option.gravity`` is tilted by ``slope``; each rear wheel gets a touch sensor of its
+    normal load (``REAR_LOAD_SENSOR_*``). The keyframe ``home`` is kept (at a slope or
     with a payload the walker settles by a fraction of a millimetre).
 
     Raises:

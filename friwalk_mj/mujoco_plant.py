@@ -280,11 +280,11 @@ class MujocoPlant:
         self._root_qpos = root.qpos  # x, y, z, qw, qx, qy, qz (world)
         self._chassis_xmat = d.xmat[self._chassis]
         self._root_qvel = root.qvel  # world linear velocity, then body-frame angular velocity
-        self._rear_geoms = (
-            ident(obj.mjOBJ_GEOM, names.REAR_WHEEL_GEOM_LEFT),
-            ident(obj.mjOBJ_GEOM, names.REAR_WHEEL_GEOM_RIGHT),
+        # The rear wheels' touch sensors (load_model adds them): their normal loads [N].
+        self._rear_loads = tuple(
+            d.sensor(name).data
+            for name in (names.REAR_LOAD_SENSOR_LEFT, names.REAR_LOAD_SENSOR_RIGHT)
         )
-        self._force6 = np.zeros(6)
         self._swivels = tuple(
             d.joint(name).qpos
             for name in (names.CASTER_SWIVEL_JOINT_LEFT, names.CASTER_SWIVEL_JOINT_RIGHT)
@@ -412,10 +412,10 @@ class MujocoPlant:
 
     @property
     def reads_constraints(self) -> bool:
-        """Whether :meth:`truth` reads the last step's constraint forces (``efc_force``,
-        contacts): always, since it reports the rear wheels' normal loads (``rear_load_*``) from
-        the contacts, besides the friction brake's torques and the viscous brake's held locks."""
-        return True
+        """Whether :meth:`truth` reads the last step's constraint forces (``efc_force``): the
+        friction brake's always, the viscous brake's while its locks hold. The rear loads come
+        from the touch sensors (``sensordata``), not from the contacts."""
+        return isinstance(self._actuation, FrictionActuation) or self._actuation.held
 
     @property
     def tip_check(self) -> tuple[int, float]:
@@ -514,6 +514,8 @@ class MujocoPlant:
         held handle forces by the handle-force map. tau_b: the brake actuation's torques
         (:meth:`ViscousActuation.torques`, :meth:`FrictionActuation.torques`) [N m]; the brake
         levels: the levels the brakes have reached after the lag (``BrakeLag.levels``).
+        rear_load: each rear wheel's touch sensor, the sum of the normal forces of its
+        contacts at the start of the last physics step (``mj_contactForce``'s first row) [N].
         """
         d = self._data
         x, y, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
@@ -531,7 +533,7 @@ class MujocoPlant:
         w_l, w_r = float(wheels.qvel[0][0]), float(wheels.qvel[1][0])
         tau_b = self._actuation.torques(w_l, w_r)
         levels = self._driver.levels
-        loads = self._rear_loads()
+        loads = self._rear_loads
         # Contact slip of each rear wheel, in the chassis frame: the hub's velocity
         # v_b + w_b x p plus the wheel's (w_b + alpha' e_y) x (-r n), n = world z in the chassis
         # frame (the floor's normal), minus its normal part.
@@ -574,19 +576,6 @@ class MujocoPlant:
             slip_right=slips[1],
             caster_swivel_left=float(self._swivels[0][0]),
             caster_swivel_right=float(self._swivels[1][0]),
-            rear_load_left=loads[0],
-            rear_load_right=loads[1],
+            rear_load_left=float(loads[0][0]),
+            rear_load_right=float(loads[1][0]),
         )
-
-    def _rear_loads(self) -> tuple[float, float]:
-        """The normal forces of the contacts on each rear wheel geom at the last physics step
-        (``mj_contactForce``: the contact frame's first row is its normal) [N]."""
-        m, d = self._model, self._data
-        loads = [0.0, 0.0]
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            for k, geom in enumerate(self._rear_geoms):
-                if geom in (contact.geom1, contact.geom2):
-                    mujoco.mj_contactForce(m, d, i, self._force6)
-                    loads[k] += float(self._force6[0])
-        return loads[0], loads[1]

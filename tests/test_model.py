@@ -99,7 +99,13 @@ def test_every_constant_names_an_element_and_every_element_is_named(model: mujoc
     }
     # Elements that only a WalkerSpec adds.
     varied = load_model(walker=WalkerSpec(payload_mass=1.0))
-    spec_only = {"PAYLOAD_BODY"}
+    spec_only = {
+        "PAYLOAD_BODY",
+        "REAR_LOAD_SITE_LEFT",
+        "REAR_LOAD_SITE_RIGHT",
+        "REAR_LOAD_SENSOR_LEFT",
+        "REAR_LOAD_SENSOR_RIGHT",
+    }
     checked = 0
     for constant, value in vars(names).items():
         if not constant.isupper() or constant.startswith("_") or not isinstance(value, str):

@@ -425,3 +425,40 @@ def test_the_rear_wheels_carry_the_static_share_of_the_weight_at_rest() -> None:
     assert truth.rear_load_left + truth.rear_load_right == pytest.approx(expected, rel=2e-3)
     assert truth.rear_load_left == pytest.approx(truth.rear_load_right, rel=1e-3)
     assert math.isnan(UnicyclePlant(plant.params, plant.physics_step).truth().rear_load_left)
+
+
+@pytest.mark.parametrize(
+    "walker",
+    [WalkerSpec(), WalkerSpec(payload_mass=12.0, floor_friction=0.4, slope=0.08)],
+)
+def test_the_rear_load_sensors_are_the_sum_of_the_wheels_contact_normal_forces(
+    walker: WalkerSpec,
+) -> None:
+    """rear_load_* (the touch sensors) equal, to the bit, the normal forces of every contact on
+    each rear wheel geom (mj_contactForce's first row) at the start of the last step, over a
+    drive that turns, brakes and pushes down hard on one handle (loads far from static)."""
+    plant = MujocoPlant(walker=walker)
+    plant.reset(Pose(0.0, 0.0, 0.3))
+    rng = np.random.default_rng(7)
+    geoms = [
+        plant.model.geom(n).id for n in (names.REAR_WHEEL_GEOM_LEFT, names.REAR_WHEEL_GEOM_RIGHT)
+    ]
+    force = np.zeros(6)
+    seen = set()
+    for _ in range(120):
+        plant.set_brakes(BrakeCommand(*rng.uniform(0.0, 1.0, 2)))
+        left = (float(rng.uniform(-20, 40)), float(rng.uniform(-15, 15)))
+        right = (float(rng.uniform(-20, 40)), float(rng.uniform(-15, 15)))
+        plant.apply_handle_forces(HandleForces(left, right, down=float(rng.uniform(0, 80))))
+        plant.advance(5)
+        m, d = plant.model, plant.data
+        loads = [0.0, 0.0]
+        for i in range(d.ncon):
+            for k, geom in enumerate(geoms):
+                if geom in (d.contact[i].geom1, d.contact[i].geom2):
+                    mujoco.mj_contactForce(m, d, i, force)
+                    loads[k] += float(force[0])
+        truth = plant.truth()
+        assert (truth.rear_load_left, truth.rear_load_right) == (loads[0], loads[1])
+        seen.add(round(loads[0] - loads[1]))
+    assert len(seen) > 10  # the loads moved

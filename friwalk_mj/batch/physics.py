@@ -5,8 +5,9 @@ Each walker stays a :class:`~friwalk_mj.mujoco_plant.MujocoPlant` with its own m
 read exactly as in a single run. Only the physics moves: instead of ``mj_step`` on the plant's
 data, the walker's row of a persistent batch is stepped, with the others on MuJoCo's threads
 (GIL released). Back into the plant's ``MjData`` come what the plant reads: the state
-(``qpos``, ``qvel``, ``time``), the chassis orientation the tip-over check reads (``xmat``) and
-the warning counters, from the batch's bound arrays (a few microseconds); the whole ``MjData``
+(``qpos``, ``qvel``, ``time``), the chassis orientation the tip-over check reads (``xmat``),
+the sensors (``sensordata``: the rear loads are touch sensors) and the warning counters, from
+the batch's bound arrays (a few microseconds); the whole ``MjData``
 (``Batch.get_data``: 20-300 us measured, it copies the arena) only for walkers whose truth reads
 constraint forces (``MujocoPlant.reads_constraints``: the friction brake, held locks).
 
@@ -57,8 +58,9 @@ STATE_FIELDS = (
 )
 # What a plant writes between steps (brake controls, the handle wrench, the holding locks).
 INPUT_FIELDS = ("ctrl", "xfrc_applied", "eq_active")
-# What a plant reads after a step when it reads no constraint forces.
-READ_FIELDS = ("qpos", "qvel", "xmat")
+# What a plant reads after a step when it reads no constraint forces (the rear loads are
+# touch sensors: sensordata).
+READ_FIELDS = ("qpos", "qvel", "xmat", "sensordata")
 # A state beyond this magnitude may overflow the plant's finiteness test (the squared norm of
 # qpos and qvel): such a walker is checked by the plant itself, as is every non-finite one.
 HUGE = 1e150
@@ -137,7 +139,7 @@ class _Group:
             return failed, []
         rows = np.array([self.row[w] for w in done])
         warned = self.warnings[rows, :, 1].any(axis=1)
-        qpos, qvel, xmat = (values[rows] for _, values in self.reads)
+        qpos, qvel, xmat = (values[rows] for _, values in self.reads[:3])
         suspect = (
             warned
             | ~(np.abs(qpos) <= HUGE).all(axis=1)
