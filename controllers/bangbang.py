@@ -36,10 +36,19 @@ Default thresholds, from the walker rather than from the scenarios:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from friwalk_mj.controllers.angles import wrap_angle
-from friwalk_mj.controllers.interface import BrakeAction, ControllerContext, Observation
+from friwalk_mj.controllers.interface import (
+    BatchAction,
+    BatchObservation,
+    BrakeAction,
+    ControllerContext,
+    Observation,
+)
 from friwalk_mj.controllers.validation import InvalidParameter, each, positive, within
 
 FOLLOW, APPROACH = 0, 1
@@ -174,5 +183,72 @@ class BangBangController:
                 "brake": float(self.brake),
                 "heading_error": error,
                 "switches": float(self.switches),
+            },
+        )
+
+    @classmethod
+    def step_batch(
+        cls, controllers: Sequence[BangBangController], obs: BatchObservation
+    ) -> BatchAction:
+        """:meth:`step` for N controllers at once (``controllers.interface.BatchController``):
+        the same automaton on (N,) arrays, each walker with its own thresholds; the heading
+        error is wrapped per element by :func:`wrap_angle` (math's exact remainder), and the
+        controllers' states are written back only once all of it is computed."""
+        fields = (
+            "approach_distance", "follow_distance", "approach_angle", "follow_angle",
+            "heading_on", "heading_off", "dwell_time", "brake_level", "min_speed",
+        )  # fmt: skip
+        (approach, follow, approach_angle, follow_angle, on, off, dwell, level, min_speed) = (
+            np.array([[getattr(c.params, f) for f in fields] for c in controllers]).T
+        )
+        state = np.array([(c.phase, c.brake, c.last_switch, c.switches) for c in controllers])
+        phase, brake = state[:, 0].astype(np.int64), state[:, 1].astype(np.int64)
+        last_switch, switches = state[:, 2], state[:, 3].astype(np.int64)
+        l, distance = obs.l, np.abs(obs.l)
+        phase = np.where(
+            (phase == FOLLOW) & (distance > approach),
+            APPROACH,
+            np.where((phase == APPROACH) & (distance < follow), FOLLOW, phase),
+        )
+        offset = np.where(
+            phase == APPROACH,
+            -np.copysign(approach_angle, l),
+            -follow_angle * np.clip(l / follow, -1.0, 1.0),
+        )
+        error = np.array([wrap_angle(e) for e in (obs.theta_tilde - offset).tolist()])
+        slow = obs.v < min_speed
+        wanted = np.where(
+            brake == NONE,
+            np.where(error > on, RIGHT, np.where(error < -on, LEFT, NONE)),
+            np.where(
+                ((brake == RIGHT) & (error < off)) | ((brake == LEFT) & (error > -off)),
+                NONE,
+                brake,
+            ),
+        )
+        wanted = np.where(slow, NONE, wanted)
+        switch = (wanted != brake) & ((obs.t - last_switch >= dwell - 1e-9) | slow)
+        brake = np.where(switch, wanted, brake)
+        last_switch = np.where(switch, obs.t, last_switch)
+        switches = switches + switch
+        for c, p, b, s, n in zip(
+            controllers,
+            phase.tolist(),
+            brake.tolist(),
+            last_switch.tolist(),
+            switches.tolist(),
+            strict=True,
+        ):
+            c.phase, c.brake, c.last_switch, c.switches = p, b, s, n
+        zero = np.zeros(len(controllers))
+        return BatchAction(
+            np.where(brake == LEFT, level, zero),
+            np.where(brake == RIGHT, level, zero),
+            np.zeros(len(controllers), dtype=bool),
+            {
+                "phase": phase.astype(float),
+                "brake": brake.astype(float),
+                "heading_error": error,
+                "switches": switches.astype(float),
             },
         )

@@ -9,13 +9,22 @@ and returns the two brake levels in [0, 1]: a ``(level_left, level_right)`` tupl
 :class:`BrakeAction` (with a holding-brake flag and per-tick diagnostics). ``reset()`` is
 optional. The on-board safety monitor stays between every controller and the brakes.
 
+A controller class may also offer the vectorised form, a classmethod
+``step_batch(controllers, obs: BatchObservation) -> BatchAction`` (:class:`BatchController`):
+one call for many walkers' controllers of that class, each field of the observation and of the
+action an (N,) array. The batched engine (``friwalk_mj.batch``) calls it for all the walkers
+whose controllers have it; every other controller runs its scalar ``step`` per walker. The
+vectorised form must give, walker by walker, what ``step`` gives (tested for each built-in to
+1e-9), update each controller's state as ``step`` would, and leave every state as it was when
+it raises (the engine then runs the walkers' ``step`` one by one to find whose it was).
+
 Built-in controllers: ``paper`` (``controllers.guidance.PaperController``), ``bangbang``
 (``controllers.bangbang.BangBangController``) and ``none`` (:class:`Released`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
@@ -26,6 +35,9 @@ from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.walker import WalkerParams
 
 __all__ = [
+    "BatchAction",
+    "BatchController",
+    "BatchObservation",
     "BrakeAction",
     "Controller",
     "ControllerContext",
@@ -34,6 +46,7 @@ __all__ = [
     "Observation",
     "Released",
     "as_action",
+    "batch_step",
 ]
 
 
@@ -117,6 +130,78 @@ class Controller(Protocol):
 ControllerFactory = Callable[[ControllerContext], Controller]
 
 
+class BatchObservation(NamedTuple):
+    """The :class:`Observation` fields of N walkers at one tick, each an (N,) array (float64;
+    ``slip`` bool), walker k's in element k."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    wheel_speed_left: np.ndarray
+    wheel_speed_right: np.ndarray
+    tau_h_left: np.ndarray
+    tau_h_right: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    s: np.ndarray
+    l: np.ndarray
+    theta_tilde: np.ndarray
+    curvature: np.ndarray
+    path_length: np.ndarray
+    tau_g_left: np.ndarray
+    tau_g_right: np.ndarray
+    slip: np.ndarray
+
+    @classmethod
+    def stack(cls, observations: Sequence[Observation]) -> BatchObservation:
+        """The observations of N walkers as columns (values copied exactly)."""
+        columns = np.array(observations, dtype=float).T.reshape(len(Observation._fields), -1)
+        return cls(*columns[:-1], columns[-1] != 0.0)
+
+
+class BatchAction(NamedTuple):
+    """N walkers' commands: levels [0, 1], holding brakes (bool) and the diagnostics, each an
+    (N,) array."""
+
+    level_left: np.ndarray
+    level_right: np.ndarray
+    hold: np.ndarray
+    diagnostics: Mapping[str, np.ndarray]
+
+    def actions(self) -> list[BrakeAction]:
+        """Walker by walker, the :class:`BrakeAction` the scalar ``step`` returns (diagnostics
+        None when there are none)."""
+        names = tuple(self.diagnostics)
+        levels = zip(
+            self.level_left.tolist(), self.level_right.tolist(), self.hold.tolist(), strict=True
+        )
+        if not names:
+            return [BrakeAction(left, right, bool(hold)) for left, right, hold in levels]
+        rows = zip(*(self.diagnostics[k].tolist() for k in names), strict=True)
+        return [
+            BrakeAction(left, right, bool(hold), dict(zip(names, row, strict=True)))
+            for (left, right, hold), row in zip(levels, rows, strict=True)
+        ]
+
+
+class BatchController(Protocol):
+    """A controller class with the vectorised form of ``step`` (module docstring)."""
+
+    @classmethod
+    def step_batch(
+        cls, controllers: Sequence[BatchController], obs: BatchObservation
+    ) -> BatchAction: ...
+
+
+def batch_step(
+    controller: object,
+) -> Callable[[Sequence[Any], BatchObservation], BatchAction] | None:
+    """The vectorised ``step_batch`` of the controller's class, or None (scalar only)."""
+    step = getattr(type(controller), "step_batch", None)
+    return step if callable(step) else None
+
+
 class ControllerError(RuntimeError):
     """A controller returned something that is not a brake command, or raised."""
 
@@ -173,6 +258,11 @@ class Released:
 
     def step(self, obs: Observation) -> BrakeAction:
         return RELEASED
+
+    @classmethod
+    def step_batch(cls, controllers: Sequence[Released], obs: BatchObservation) -> BatchAction:
+        zeros = np.zeros(len(controllers))
+        return BatchAction(zeros, zeros.copy(), np.zeros(len(controllers), dtype=bool), {})
 
 
 RELEASED = BrakeAction(0.0, 0.0)

@@ -114,6 +114,11 @@ class Onboard:
         """The context the run's controller was made with."""
         return self._context
 
+    @property
+    def controller(self) -> Controller:
+        """The run's controller (what :meth:`decide` steps)."""
+        return self._controller
+
     def _observe(self, t: float, pose: tuple[float, float, float], est: Estimate) -> Observation:
         """The controller's view: the known pose against the closest path point."""
         path, walker = self._context.path, self._context.walker

@@ -279,3 +279,106 @@ def test_should_stop_interrupts_every_walker_as_it_would_each_run_alone() -> Non
         assert alone.value.status == "interrupted"
         assert len(outcome.result.series["t"]) == 57
         assert not differences(alone.value.result, outcome.result)
+
+
+def _contexts(n: int, params: list[Any]) -> list[Any]:
+    from friwalk_mj.controllers.brakes import ViscousBrake
+    from friwalk_mj.controllers.interface import ControllerContext
+    from friwalk_mj.controllers.path import Path
+    from friwalk_mj.controllers.walker import WalkerParams
+
+    return [
+        ControllerContext(
+            "x",
+            Path.from_waypoints([(0.0, 0.0), (5.0, 0.0)], 0.5),
+            WalkerParams(r=0.1, d=0.5, b_w=0.1, b_max=0.1, m_body=8.0, J_body=0.9, J_w=0.005),
+            ViscousBrake(),
+            0.01,
+            0.05,
+            np.random.default_rng(k),
+            params[k],
+        )
+        for k in range(n)
+    ]
+
+
+def _observations(rng: np.random.Generator, n: int, t: float) -> list[Any]:
+    from friwalk_mj.controllers.interface import Observation
+
+    out = []
+    for _ in range(n):
+        values = rng.normal(0.0, [1.0, 1.0, 2.0, 3.0, 3.0, 5.0, 5.0, 0.4, 0.5, 2.0, 0.6, 2.5])
+        obs = Observation(
+            t, *values[:9].tolist(), float(values[9]), float(values[10]), float(values[11]),
+            0.1, 10.0, 0.2, -0.2, bool(rng.random() < 0.1),
+        )  # fmt: skip
+        if rng.random() < 0.03:
+            obs = obs._replace(l=math.nan)
+        if rng.random() < 0.2:
+            obs = obs._replace(v=abs(obs.v))  # moving on: the automaton switches
+        out.append(obs)
+    return out
+
+
+def test_vectorised_controllers_agree_with_their_scalar_steps() -> None:
+    """step_batch of bangbang (each walker its own thresholds) and of none gives, walker by
+    walker and tick by tick, the BrakeAction of the scalar step, with the same states after."""
+    from friwalk_mj.controllers.bangbang import BangBangController, BangBangParams
+    from friwalk_mj.controllers.interface import BatchObservation, Released
+
+    rng = np.random.default_rng(3)
+    n = 24
+    params = [
+        BangBangParams(
+            approach_distance=float(rng.uniform(0.3, 1.5)),
+            follow_distance=float(rng.uniform(0.05, 0.25)),
+            heading_on=float(rng.uniform(0.1, 0.4)),
+            heading_off=float(rng.uniform(0.0, 0.09)),
+            dwell_time=float(rng.choice([0.01, 0.05, 0.3])),
+            brake_level=float(rng.uniform(0.2, 1.0)),
+        )
+        for _ in range(n)
+    ]
+    for cls, ps in ((BangBangController, params), (Released, [None] * n)):
+        scalar = [cls(c) for c in _contexts(n, ps)]
+        vector = [cls(c) for c in _contexts(n, ps)]
+        switched = 0
+        for tick in range(300):
+            observations = _observations(rng, n, 0.01 * tick)
+            expected = [c.step(o) for c, o in zip(scalar, observations, strict=True)]
+            got = cls.step_batch(vector, BatchObservation.stack(observations)).actions()
+            for e, g in zip(expected, got, strict=True):
+                assert (e.level_left, e.level_right, e.hold) == (
+                    g.level_left,
+                    g.level_right,
+                    g.hold,
+                )
+                assert (e.diagnostics or {}).keys() == (g.diagnostics or {}).keys()
+                for key, value in (e.diagnostics or {}).items():
+                    assert value == g.diagnostics[key] or (
+                        math.isnan(value) and math.isnan(g.diagnostics[key])
+                    )
+            state = [{k: v for k, v in vars(c).items() if k != "context"} for c in scalar]
+            assert state == [{k: v for k, v in vars(c).items() if k != "context"} for c in vector]
+            switched += sum(e.level_left != 0.0 or e.level_right != 0.0 for e in expected)
+        assert cls is Released or switched > 100
+
+
+def test_a_vectorised_controller_that_raises_falls_back_to_per_walker_steps(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """When a class's step_batch raises, its walkers run their scalar steps one by one: the
+    runs are their scalar runs."""
+    from friwalk_mj.controllers.bangbang import BangBangController
+
+    calls = [0]
+
+    def broken(cls: Any, controllers: Any, obs: Any) -> Any:
+        calls[0] += 1
+        raise RuntimeError("vectorised form broken")
+
+    monkeypatch.setattr(BangBangController, "step_batch", classmethod(broken))
+    base = _short(scenarios.get("s-curve"), 1.0)
+    runs = [dataclasses.replace(base, controller="bangbang", seed=k) for k in range(3)]
+    assert_agree(runs)
+    assert calls[0] > 50

@@ -13,9 +13,13 @@ controller, a sink) is that run's failure only, as ``ClosedLoop.run`` would repo
 ``RunAborted("failed", ...)`` with the partial result. ``should_stop`` and Ctrl-C interrupt
 every walker still running (``RunAborted("interrupted", ...)``).
 
-The tick (person, sensors, faults, on-board computer, the record, completion) is the scalar
-loop's own code, ``LoopRun.observe`` and ``LoopRun.act(..., integrate=False)``, with only the
-integration taken out, so the batched run is the scalar run: ``tests/test_batch.py`` checks
+The tick is the scalar loop's own code in stages, each over all walkers still running: the
+observation (``LoopRun.observe``: person, sensors, faults, estimator, monitor, per walker); the
+controllers (:func:`_decide`: in one ``step_batch`` call per controller class that has the
+vectorised form, ``controllers.interface.BatchController``; every other controller, a user's
+scalar one say, by its own ``step`` per walker); the command, record and completion
+(``LoopRun.act(..., integrate=False)``, per walker); the physics (one batched call). The
+integration is all that is taken out of the scalar tick, so the batched run is the scalar run: ``tests/test_batch.py`` checks
 every metric to 1e-9 relative and every per-tick series to 1e-9 absolute on every registered
 scenario and on randomised ones (measured: identical to the bit).
 """
@@ -25,6 +29,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 
+from friwalk_mj.controllers.interface import BatchObservation, Observation, batch_step
 from friwalk_mj.loop import (
     BlockSink,
     ClosedLoop,
@@ -49,16 +54,6 @@ class _Walker:
         self.wall = 0.0
         self.done = False
 
-    def tick(self) -> bool:
-        """The tick of ``ClosedLoop.run`` up to the physics; False when the run ends here
-        (completed in this tick, or out of ticks before it)."""
-        run = self.run
-        if run.done:
-            return False
-        obs = run.observe()
-        run.act(obs, self.loop.onboard.decide(obs), integrate=False)
-        return run.completion_time is None
-
     def finish(self) -> Outcome:
         """The run's outcome, after the last flush (as at the end of ``ClosedLoop.run``)."""
         self.done = True
@@ -76,6 +71,47 @@ class _Walker:
             aborted.__cause__ = cause
             return aborted
         return result
+
+
+def _decide(
+    walkers: Sequence[_Walker], observed: Sequence[tuple[int, Observation]]
+) -> dict[int, object]:
+    """The controller stage: each observed walker's controller output, or the exception its
+    scalar ``Onboard.decide`` raises. Controllers of a class with ``step_batch`` go in one call
+    per class; should that call raise (leaving every state as it was), those walkers run their
+    scalar step one by one, so that the walker whose controller fails fails alone. Each walker's
+    wall time gets its share of the calls it was in."""
+    outs: dict[int, object] = {}
+    vectorised: dict[object, list[tuple[int, Observation]]] = {}
+    for i, obs in observed:
+        step = batch_step(walkers[i].loop.onboard.controller)
+        if step is None:
+            outs[i] = _scalar_decide(walkers[i], obs)
+        else:
+            vectorised.setdefault(step, []).append((i, obs))
+    for step, members in vectorised.items():
+        start = time.perf_counter()
+        controllers = [walkers[i].loop.onboard.controller for i, _ in members]
+        try:
+            actions = step(controllers, BatchObservation.stack([obs for _, obs in members]))
+            outs.update(zip((i for i, _ in members), actions.actions(), strict=True))
+        except Exception:
+            for i, obs in members:
+                outs[i] = _scalar_decide(walkers[i], obs)
+        share = (time.perf_counter() - start) / len(members)
+        for i, _ in members:
+            walkers[i].wall += share
+    return outs
+
+
+def _scalar_decide(walker: _Walker, obs: Observation) -> object:
+    start = time.perf_counter()
+    try:
+        out: object = walker.loop.onboard.decide(obs)
+    except Exception as error:
+        out = error
+    walker.wall += time.perf_counter() - start
+    return out
 
 
 def run_loops(
@@ -123,14 +159,33 @@ def run_loops(
         while active:
             if should_stop is not None and should_stop():
                 raise KeyboardInterrupt("stop requested")
-            stepping: list[int] = []
+            observed: list[tuple[int, Observation]] = []
             for i in active:
                 w = walkers[i]
+                if w.run.done:
+                    end(i)
+                    continue
                 start = time.perf_counter()
                 try:
-                    going = w.tick()
+                    observed.append((i, w.run.observe()))
                 except Exception as error:
-                    w.aborted, going = ("failed", error), False
+                    w.aborted = ("failed", error)
+                w.wall += time.perf_counter() - start
+                if w.aborted is not None:
+                    end(i)
+            outs = _decide(walkers, observed)
+            stepping: list[int] = []
+            for i, obs in observed:
+                w, out = walkers[i], outs[i]
+                start = time.perf_counter()
+                if isinstance(out, Exception):
+                    w.aborted, going = ("failed", out), False
+                else:
+                    try:
+                        w.run.act(obs, out, integrate=False)
+                        going = w.run.completion_time is None
+                    except Exception as error:
+                        w.aborted, going = ("failed", error), False
                 w.wall += time.perf_counter() - start
                 if going:
                     stepping.append(i)
