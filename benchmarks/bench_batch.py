@@ -124,7 +124,7 @@ def physics_glue(n: int, ticks: int, whole_data: bool) -> float:
             _step(*args, **kwargs)
             inside[0] += time.perf_counter() - start
 
-        group.batch.step = timed  # type: ignore[method-assign]
+        group.batch.step = timed
     original = MujocoPlant.reads_constraints
     walkers, n_steps = list(range(n)), [loops[0].substeps] * n
     try:

@@ -157,7 +157,7 @@ class BatchObservation(NamedTuple):
     def stack(cls, observations: Sequence[Observation]) -> BatchObservation:
         """The observations of N walkers as columns (values copied exactly)."""
         columns = np.array(observations, dtype=float).T.reshape(len(Observation._fields), -1)
-        return cls(*columns[:-1], columns[-1] != 0.0)
+        return cls._make([*columns[:-1], columns[-1] != 0.0])
 
 
 class BatchAction(NamedTuple):

@@ -28,8 +28,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
-from friwalk_mj.controllers.interface import BatchObservation, Observation, batch_step
+from friwalk_mj.controllers.interface import (
+    BatchAction,
+    BatchObservation,
+    Observation,
+    batch_step,
+)
 from friwalk_mj.loop import (
     BlockSink,
     ClosedLoop,
@@ -38,6 +44,7 @@ from friwalk_mj.loop import (
 )
 from friwalk_mj.mujoco_plant import MujocoPlant
 
+BatchStep = Callable[[Sequence[Any], BatchObservation], BatchAction]
 Outcome = RunResult | BaseException
 """A walker's outcome: its result, or the ``RunAborted`` (or a sink's own error) that a scalar
 ``ClosedLoop.run`` would have raised."""
@@ -82,18 +89,18 @@ def _decide(
     scalar step one by one, so that the walker whose controller fails fails alone. Each walker's
     wall time gets its share of the calls it was in."""
     outs: dict[int, object] = {}
-    vectorised: dict[object, list[tuple[int, Observation]]] = {}
+    vectorised: dict[BatchStep, list[tuple[int, Observation]]] = {}
     for i, obs in observed:
         step = batch_step(walkers[i].loop.onboard.controller)
         if step is None:
             outs[i] = _scalar_decide(walkers[i], obs)
         else:
             vectorised.setdefault(step, []).append((i, obs))
-    for step, members in vectorised.items():
+    for batched, members in vectorised.items():
         start = time.perf_counter()
         controllers = [walkers[i].loop.onboard.controller for i, _ in members]
         try:
-            actions = step(controllers, BatchObservation.stack([obs for _, obs in members]))
+            actions = batched(controllers, BatchObservation.stack([obs for _, obs in members]))
             outs.update(zip((i for i, _ in members), actions.actions(), strict=True))
         except Exception:
             for i, obs in members:
