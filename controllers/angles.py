@@ -30,3 +30,15 @@ def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     wrapped = arr - _TAU * np.round(arr / _TAU)
     wrapped = np.where(wrapped > math.pi, wrapped - _TAU, wrapped)
     return np.where(wrapped <= -math.pi, wrapped + _TAU, wrapped)
+
+
+def wrap_angles_exact(a: np.ndarray) -> np.ndarray:
+    """:func:`wrap_angle` of each element of a float array, to the bit of the scalar form (the
+    array form of :func:`wrap_angle` rounds differently far from zero). Elements already in
+    (-pi, pi] are returned as they are, which is what the exact remainder gives them; only the
+    others (and NaN) go through the scalar wrap."""
+    out = np.array(a, dtype=float)
+    outside = np.flatnonzero(~((out > -math.pi) & (out <= math.pi)))
+    for i in outside.tolist():
+        out[i] = wrap_angle(float(out[i]))
+    return out

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from friwalk_mj.controllers.angles import wrap_angle
+from friwalk_mj.controllers.angles import wrap_angle, wrap_angles_exact
 from friwalk_mj.controllers.interface import (
     BatchAction,
     BatchObservation,
@@ -134,6 +134,12 @@ class BangBangController:
                 f"the bangbang controller needs BangBangParams, got {type(context.params).__name__}"
             )
         self.params = context.params
+        p = self.params
+        # The thresholds in the order step_batch takes them (params are frozen).
+        self._thresholds = (
+            p.approach_distance, p.follow_distance, p.approach_angle, p.follow_angle,
+            p.heading_on, p.heading_off, p.dwell_time, p.brake_level, p.min_speed,
+        )  # fmt: skip
         self.reset()
 
     def reset(self) -> None:
@@ -192,14 +198,10 @@ class BangBangController:
     ) -> BatchAction:
         """:meth:`step` for N controllers at once (``controllers.interface.BatchController``):
         the same automaton on (N,) arrays, each walker with its own thresholds; the heading
-        error is wrapped per element by :func:`wrap_angle` (math's exact remainder), and the
+        error is wrapped as :func:`wrap_angle` wraps a float (``wrap_angles_exact``), and the
         controllers' states are written back only once all of it is computed."""
-        fields = (
-            "approach_distance", "follow_distance", "approach_angle", "follow_angle",
-            "heading_on", "heading_off", "dwell_time", "brake_level", "min_speed",
-        )  # fmt: skip
         (approach, follow, approach_angle, follow_angle, on, off, dwell, level, min_speed) = (
-            np.array([[getattr(c.params, f) for f in fields] for c in controllers]).T
+            np.array([c._thresholds for c in controllers]).T
         )
         state = np.array([(c.phase, c.brake, c.last_switch, c.switches) for c in controllers])
         phase, brake = state[:, 0].astype(np.int64), state[:, 1].astype(np.int64)
@@ -215,7 +217,7 @@ class BangBangController:
             -np.copysign(approach_angle, l),
             -follow_angle * np.clip(l / follow, -1.0, 1.0),
         )
-        error = np.array([wrap_angle(e) for e in (obs.theta_tilde - offset).tolist()])
+        error = wrap_angles_exact(obs.theta_tilde - offset)
         slow = obs.v < min_speed
         wanted = np.where(
             brake == NONE,

@@ -590,3 +590,27 @@ def test_project_recovers_s(case, fs: float) -> None:
     x, y = path.point(s)
     assert path.project(x, y) == pytest.approx(s, abs=1e-9 * max(1.0, path.length))
     assert path.project(x, y, s_hint=s + 0.4) == pytest.approx(s, abs=1e-9 * max(1.0, path.length))
+
+
+def test_the_exact_array_wrap_is_the_scalar_wrap_of_each_element_to_the_bit() -> None:
+    """wrap_angles_exact gives each element what wrap_angle gives its float, bit for bit, for
+    small and large angles, the interval's ends, infinities and NaN (the array form of
+    wrap_angle differs in the last bit far from zero)."""
+    import math
+
+    from friwalk_mj.controllers.angles import wrap_angle, wrap_angles_exact
+
+    rng = np.random.default_rng(11)
+    values = np.concatenate(
+        [
+            rng.normal(0.0, 2.0, 2000),
+            rng.normal(0.0, 1e4, 2000),
+            [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0, math.inf, math.nan],
+        ]
+    )
+    got = wrap_angles_exact(values)
+    expected = np.array([wrap_angle(float(v)) for v in values])
+    assert np.array_equal(got, expected, equal_nan=True)
+    assert np.array_equal(np.signbit(got), np.signbit(expected))
+    finite = slice(0, 4000)  # why it exists: the array form differs on large angles
+    assert not np.array_equal(wrap_angle(values[finite]), expected[finite])
