@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ import numpy as np
 
 from friwalk_mj.files import write_json, write_text
 from friwalk_mj.scenarios import to_dict
+from friwalk_mj.sweep import SweepResult
 from friwalk_mj.sweep.backends import check_backend
 from friwalk_mj.sweep.engine import Execution, check_batch, execute_runs
 from friwalk_mj.sweep.outputs import _csv_text, _flatten
@@ -92,20 +93,8 @@ class LeagueSpec:
 
 
 @dataclass(frozen=True)
-class LeagueResult:
+class LeagueResult(SweepResult):
     """A league's runs and rows (run order: scenario, then controller, then seed)."""
-
-    out_dir: Path
-    runs: tuple[RunSpec, ...]
-    rows: tuple[dict[str, Any], ...]
-    skipped: int
-    ran: int
-    wall_time_s: float
-    files: dict[str, Path] = field(default_factory=dict)
-
-    @property
-    def failed(self) -> int:
-        return sum(row["status"] == "failed" for row in self.rows)
 
 
 def expand_league(spec: LeagueSpec) -> list[RunSpec]:
