@@ -113,9 +113,10 @@ def test_league_folder_is_locked_keeps_its_definition_and_refuses_too_many_runs(
     with open(tmp_path / ".lock", "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         assert "in use by another league" in refused()
-    assert main([*argv, "--seeds", "2", "--overwrite"]) == 0
-    definition = json.loads((tmp_path / "league.json").read_text())["definition"]
-    assert definition["seeds"] == 2
+    assert main([*argv, "--seeds", "2", "--overwrite", "--batch", "2"]) == 0
+    manifest = json.loads((tmp_path / "league.json").read_text())
+    definition = manifest["definition"]
+    assert definition["seeds"] == 2 and (manifest["workers"], manifest["batch"]) == (1, 2)
     assert set(definition["base_scenarios"]) == {"paper-cooperative"}
 
     def no_listing(*args: object, **kwargs: object) -> None:

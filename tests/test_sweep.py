@@ -648,6 +648,8 @@ def test_batched_sweeps_give_the_files_of_one_run_at_a_time(tmp_path: Path) -> N
             for key in ("wall_time_s", "realtime_factor", "traceback"):
                 a.pop(key, None), b.pop(key, None)
             assert a == b, run.id
+    for result, size in ((alone, 1), (batched, 16), (pooled, 16)):
+        assert json.loads((result.out_dir / "sweep.json").read_text())["batch"] == size
     again = run_sweep(spec, tmp_path / "batched", workers=1, batch=16, progress=False)
     assert (again.ran, again.skipped) == (0, 16)
 

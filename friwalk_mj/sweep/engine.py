@@ -65,7 +65,8 @@ class Execution:
 
     ``payloads`` maps the id of every run that has a result (all of them unless stopped) to its
     metrics.json content; ``skipped`` counts the runs found done and not run again, ``ran``
-    those run this time.
+    those run this time; ``batch`` is the most runs stepped in lockstep per job (jobs may be
+    smaller: :func:`jobs`).
     """
 
     payloads: dict[str, dict[str, Any]]
@@ -76,6 +77,7 @@ class Execution:
     workers: int | None
     scheduler: str | None
     interrupted: bool
+    batch: int
 
     def manifest(
         self, definition: dict[str, Any], spec: Any, runs: Sequence[RunSpec], **extra: Any
@@ -91,6 +93,7 @@ class Execution:
             "backend": self.backend,
             "workers": self.workers,
             "scheduler": self.scheduler,
+            "batch": self.batch,
             "skipped": self.skipped,
             "ran": self.ran,
             "interrupted": self.interrupted,
@@ -236,6 +239,7 @@ def _execute(
             workers=n_workers,
             scheduler=scheduler,
             interrupted=interrupted,
+            batch=batch,
         )
         writer(execution)
     return execution
