@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -186,18 +187,40 @@ def bench_main(
     argv: Sequence[str] | None = None,
     profile: Callable[[], None] | None = None,
 ) -> int:
-    """``python -m friwalk_mj.benchmarks.bench_x [--quick | --profile]``: run and print the table (exit 1 if
-    a target is missed), or profile the benchmark's workload (where it has one)."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    if "--profile" in args:
-        if profile is None:
-            raise SystemExit("this benchmark has no --profile")
+    """``python -m friwalk_mj.benchmarks.bench_x [--quick | --profile]``: run and print the table
+    (exit code :func:`exit_code`), or profile the benchmark's workload (where it has one). An unknown
+    option is refused (exit 2) before anything runs."""
+    import argparse
+
+    module = sys.modules[run.__module__]
+    name = Path(module.__file__ or "bench").stem
+    parser = argparse.ArgumentParser(
+        prog=f"python -m friwalk_mj.benchmarks.{name}",
+        description=(module.__doc__ or "").strip().split("\n", 1)[0],
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="small sizes: checks that it runs, not targets"
+    )
+    if profile is not None:
+        parser.add_argument(
+            "--profile", action="store_true", help="cProfile the workload instead of timing it"
+        )
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if getattr(args, "profile", False):
+        assert profile is not None
         profile()
         return 0
-    quick = "--quick" in args
     start = time.perf_counter()
-    results = run(quick=quick)
+    results = run(quick=args.quick)
     print()
     print(format_table(results))
     print(f"({time.perf_counter() - start:.0f} s)")
+    return exit_code(results, args.quick)
+
+
+def exit_code(results: Sequence[Result], quick: bool) -> int:
+    """1 when a target is missed; with ``quick`` (small sizes, which check that the benchmarks
+    run) only when a benchmark broke (its ``.error`` figure); else 0."""
+    if quick:
+        return 1 if any(r.name.endswith(".error") for r in results) else 0
     return 1 if any(r.passed is False for r in results) else 0

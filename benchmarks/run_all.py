@@ -21,7 +21,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from friwalk_mj.benchmarks import Result, format_table
+from friwalk_mj.benchmarks import Result, exit_code, format_table
 
 BENCHES: tuple[str, ...] = (
     "allocation",
@@ -134,9 +134,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             "results": [dataclasses.asdict(r) for r in results],
         }
         args.json.write_text(json.dumps(payload, indent=2, allow_nan=True) + "\n")
-    if args.quick:  # small sizes check that the benchmarks run; only a broken one fails
-        missed = [r for r in results if r.name.endswith(".error")]
-    return EXIT_MISSED if missed else 0
+    return EXIT_MISSED if exit_code(results, args.quick) else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -25,3 +25,27 @@ def test_quick_bench_fails_only_on_a_broken_benchmark(
     monkeypatch.setattr(run_all, "run_benches", lambda names, quick=False: figures)
     args = argparse.Namespace(quick=quick, only="batch", json=None)
     assert run_all.cmd_bench(args) == code
+
+
+@pytest.mark.parametrize(
+    ("argv", "code"), [(["--quick"], 0), ([], 1), (["--bogus"], 2), (["--profile"], 2)]
+)
+def test_one_benchmark_module_judges_as_the_whole_bench_and_refuses_unknown_options(
+    argv: list[str], code: int
+) -> None:
+    """``python -m friwalk_mj.benchmarks.bench_x``: a missed target fails without --quick
+    only; an unknown option (``--profile`` where there is no profile) is refused before
+    anything runs."""
+    from friwalk_mj.benchmarks import bench_main
+
+    ran: list[bool] = []
+
+    def run(quick: bool = False) -> list[Result]:
+        ran.append(quick)
+        return [judged("x.ratio", 0.1, "x", ">=", 0.7)]
+
+    try:
+        assert bench_main(run, argv) == code
+    except SystemExit as exit:
+        assert exit.code == code
+    assert ran == ([] if code == 2 else ["--quick" in argv])
