@@ -113,6 +113,11 @@ class _Group:
         for name, values in self.state.items():
             values[row] = getattr(data, name)
 
+    def store(self, walker: int) -> None:
+        """Copy the walker's whole simulation (``Batch.get_data``) into its plant's ``MjData``."""
+        row = self.row[walker]
+        self.batch.get_data(row, self.plants[row].data)
+
     def step(
         self, walkers: Sequence[int], n_steps: int
     ) -> tuple[dict[int, PhysicsError], list[int]]:
@@ -202,6 +207,12 @@ class BatchPhysics:
     def load(self, walker: int) -> None:
         """Take the walker's state as it is now (call after its ``reset``)."""
         self._group_of[walker].load(walker)
+
+    def store(self, walker: int) -> None:
+        """Give the walker's plant its whole simulation state (the inverse of :meth:`load`: the
+        plant's ``MjData`` becomes its batch row's, warm start included), so that the plant can
+        go on in another engine (a new batch, or its own ``advance``) as if it had never left."""
+        self._group_of[walker].store(walker)
 
     def advance(self, walkers: Sequence[int], n_steps: Sequence[int]) -> dict[int, Exception]:
         """Advance each walker ``n_steps[k]`` physics steps with its held inputs, as its

@@ -117,6 +117,8 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         self._path: GuidePath = base.path.build()
         self._previous = (0.0, 0.0)
         self._commanded = (0.0, 0.0)
+        self._levels = (0.0, 0.0)
+        self._failure: Exception | None = None
         self._sinks: list[BlockSink] = []
         self._episode = 0
         self._renderer: Any = None
@@ -163,6 +165,15 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         self, action: np.ndarray
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """One control period with the brake levels ``action`` (clipped into [0, 1])."""
+        self.begin_step(action)
+        return self.end_step()
+
+    def begin_step(self, action: np.ndarray, *, integrate: bool = True) -> bool:
+        """The first half of :meth:`step`: the brake levels ``action`` through the tick, the
+        control period integrated. ``integrate=False`` leaves the period to the caller (a
+        batched engine, ``friwalk_mj.envs.vector``); returns whether it must then advance
+        ``self.plant`` ``loop.substeps`` physics steps (the run did not complete) before
+        :meth:`end_step`."""
         run, obs, loop = self._run, self._obs, self.loop
         if run is None or obs is None or loop is None:
             raise gym.error.ResetNeeded("call reset() before step() (and after an episode ends)")
@@ -170,12 +181,23 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         left, right = (float(a[0]), float(a[1])) if a.shape == (2,) else (math.nan, math.nan)
         if not (math.isfinite(left) and math.isfinite(right)):
             raise InvalidParameter(f"action must be 2 finite brake levels, got {action!r}")
-        levels = (min(max(left, 0.0), 1.0), min(max(right, 0.0), 1.0))
-        failure: Exception | None = None
+        self._levels = (min(max(left, 0.0), 1.0), min(max(right, 0.0), 1.0))
+        self._failure = None
         try:
-            run.act(obs, levels)
+            run.act(obs, self._levels, integrate=integrate)
         except PhysicsError as error:
-            failure = error
+            self._failure = error
+        return not integrate and self._failure is None and run.completion_time is None
+
+    def end_step(
+        self, failure: Exception | None = None
+    ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        """The second half of :meth:`step`, after the physics: the observation, reward,
+        termination and info. ``failure``: the caller's integration raised this PhysicsError."""
+        run, loop = self._run, self.loop
+        assert run is not None and loop is not None  # begin_step checked
+        failure = self._failure if failure is None else failure
+        self._failure = None
         record = run.record
         assert record is not None  # act() made it before anything could fail
         commanded = (record.commanded_left, record.commanded_right)
@@ -201,7 +223,7 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
             exit_time=exit_time,
             tunnel=self.tunnel,
         )
-        self._previous, self._commanded = levels, commanded
+        self._previous, self._commanded = self._levels, commanded
         info: dict[str, Any] = {
             "t": record.t,
             "reward_terms": terms._asdict(),
@@ -212,6 +234,12 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         if terminated or truncated:
             info["metrics"] = self._end_episode()
         return self._vector(), terms.total, terminated, truncated, info
+
+    @property
+    def plant(self) -> Plant:
+        """The plant of the current episode (kept from one episode to the next while the
+        scenario's plant, brake and walker stay equal)."""
+        return self._plant
 
     def render(self) -> np.ndarray | None:
         """The walker seen by a camera that follows it, an (H, W, 3) uint8 image."""
