@@ -146,6 +146,8 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 f"actions must have shape ({n}, 2) (one pair of brake levels per environment), "
                 f"got {actions.shape}"
             )
+        if not np.isfinite(actions).all():  # refused before any sub-environment acts
+            raise InvalidParameter(f"actions must be finite brake levels, got {actions!r}")
         results: list[Step | None] = [None] * n
         reset, going = [], []
         for i, env in enumerate(self.envs):
