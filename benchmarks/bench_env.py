@@ -12,7 +12,11 @@ every variant one after the other; figures are medians over rounds after a warm-
 - vectors: ``SyncVectorEnv`` and ``AsyncVectorEnv`` of 2 and 8 environments, fixed actions, in
   environment steps per second summed over the vector, the median of the rounds' stretches
   (report: on a machine of N cores an async vector of more than N environments cannot go faster
-  than N; on a machine shared with other work these figures move with its load).
+  than N; on a machine shared with other work these figures move with its load);
+- the vector entry point (``make_vec(..., vectorization_mode="vector_entry_point")``, one batched
+  MuJoCo step per vector step, ``friwalk_mj.envs.vector``) against the sync vector of the same
+  8 and 32 environments, the same seeds and actions, side by side in each round (report: the
+  batched engine moves only the physics, the per-walker Python of the tick stays scalar).
 
 ``python -m friwalk_mj.benchmarks.bench_env [--quick]``.
 """
@@ -31,6 +35,7 @@ SCENARIO = "paper-cooperative"
 ROUNDS, QUICK_ROUNDS = 3, 2
 TARGET_OVERHEAD = 1.3
 VECTOR_SIZES = (2, 8)
+ENTRY_SIZES = (8, 32)
 VECTOR_STEPS, QUICK_VECTOR_STEPS = 1000, 300
 
 
@@ -99,6 +104,37 @@ def vector_rate(kind: str, n: int, scenario: Any, steps: int, rounds: int) -> fl
         vec.close()
 
 
+def entry_rates(n: int, scenario: Any, steps: int, rounds: int) -> tuple[float, float, float]:
+    """Environment steps per second of the sync vector and of the vector entry point of ``n``
+    environments (fixed actions, the same seeds, episodes restarting as they end), one stretch of
+    ``steps`` steps of each per round: their medians and the median of the rounds' ratios."""
+    import gymnasium
+
+    import friwalk_mj.envs as envs
+
+    vecs = {
+        mode: gymnasium.make_vec(envs.ENV_ID, n, vectorization_mode=mode, scenario=scenario)
+        for mode in ("sync", "vector_entry_point")
+    }
+    try:
+        actions = np.zeros((n, 2), dtype=np.float32)
+        rates: dict[str, list[float]] = {mode: [] for mode in vecs}
+        for vec in vecs.values():
+            vec.reset(seed=list(range(n)))
+        for _ in range(rounds):
+            for mode, vec in vecs.items():
+                start = time.perf_counter()
+                for _ in range(steps):
+                    vec.step(actions)
+                rates[mode].append(n * steps / (time.perf_counter() - start))
+        sync, entry = rates["sync"], rates["vector_entry_point"]
+        ratio = median([b / a for a, b in zip(sync, entry, strict=True)])
+        return median(sync), median(entry), ratio
+    finally:
+        for vec in vecs.values():
+            vec.close()
+
+
 def run(quick: bool = False) -> list[Result]:
     from friwalk_mj.envs import BrakeGuidanceEnv
 
@@ -127,6 +163,17 @@ def run(quick: bool = False) -> list[Result]:
             rate = vector_rate(kind, n, scenario, steps, rounds)
             print(f"{kind} vector of {n}: {rate:.0f} env steps/s")
             results.append(report(f"env.{kind}{n}", rate, "steps/s", f"{kind} vector of {n}"))
+    for n in ENTRY_SIZES:
+        sync, entry, ratio = entry_rates(n, scenario, steps, rounds)
+        print(
+            f"vector entry point of {n}: {entry:.0f} env steps/s against sync {sync:.0f}: "
+            f"{ratio:.2f}x"
+        )
+        results += [
+            report(f"env.entry{n}", entry, "steps/s", f"vector entry point of {n} (batched)"),
+            report(f"env.entry{n}_sync", sync, "steps/s", f"sync vector of {n}, same run"),
+            report(f"env.entry{n}_ratio", ratio, "x", "entry point / sync, per round"),
+        ]
     return results
 
 

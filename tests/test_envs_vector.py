@@ -176,6 +176,8 @@ def test_bad_arguments_are_refused_clearly() -> None:
         BrakeGuidanceVectorEnv(2, overrides="plant=unicycle")
     with pytest.raises(InvalidParameter, match="tunnel"):
         BrakeGuidanceVectorEnv(2, overrides=["plant=unicycle"], tunnel=-1.0)
+    with pytest.raises(InvalidParameter, match="render_mode is not offered"):
+        gymnasium.make_vec(envs.ENV_ID, 2, overrides=["plant=unicycle"], render_mode="rgb_array")
     vec = BrakeGuidanceVectorEnv(2, overrides=["plant=unicycle"])
     with pytest.raises(gymnasium.error.ResetNeeded):
         vec.step(np.zeros((2, 2)))

@@ -56,6 +56,8 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         scenario, overrides, episodes, reward, tunnel: as :class:`BrakeGuidanceEnv`, the same
             for every sub-environment (each draws its own episodes from its own ``np_random``).
         nthread: MuJoCo threads that step the batch (0: all CPUs).
+        render_mode, recording_dir: None only (refused clearly otherwise: render and record
+            with a sync vector of ``BrakeGuidanceEnv``).
     """
 
     # Gymnasium declares metadata an instance attribute with a class-level default.
@@ -71,6 +73,8 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         reward: RewardWeights = RewardWeights(),  # noqa: B008 (frozen)
         tunnel: float = DEFAULT_TUNNEL,
         nthread: int = 1,
+        render_mode: str | None = None,
+        recording_dir: str | os.PathLike[str] | None = None,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise InvalidParameter(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -78,6 +82,12 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             raise InvalidParameter(
                 f"nthread must be an integer >= 0 (0: all CPUs), got {nthread!r}"
             )
+        for name, value in (("render_mode", render_mode), ("recording_dir", recording_dir)):
+            if value is not None:
+                raise InvalidParameter(
+                    f"{name} is not offered by the vector entry point, got {value!r}: use "
+                    f'make_vec(..., vectorization_mode="sync") to render or record'
+                )
         if isinstance(overrides, str):
             raise InvalidParameter(
                 f"overrides must be a sequence of KEY=VALUE strings, got the string {overrides!r}"
