@@ -120,7 +120,7 @@ def entry_rates(n: int, scenario: Any, steps: int, rounds: int) -> tuple[float, 
         actions = np.zeros((n, 2), dtype=np.float32)
         rates: dict[str, list[float]] = {mode: [] for mode in vecs}
         for vec in vecs.values():
-            vec.reset(seed=list(range(n)))
+            vec.reset(seed=0)  # 0, 1, ..., n - 1
         for _ in range(rounds):
             for mode, vec in vecs.items():
                 start = time.perf_counter()

@@ -169,6 +169,14 @@ def test_a_mujoco_warning_in_one_simulation_is_that_walkers_physics_error() -> N
     errors = physics.advance([0, 1], [5, 5])
     assert list(errors) == [0] and str(errors[0]) == str(alone.value)
     np.testing.assert_array_equal(scalar[1].data.qpos, batched[1].data.qpos)
+    # Reset and reloaded (its warning counters zeroed with it), the walker steps again.
+    for plants in (scalar, batched):
+        plants[0].reset(Pose(0.0, 0.0, 0.0))
+        plants[0].apply_handle_forces(HandleForces((20.0, 0.0), (20.0, 0.0)))
+    physics.load(0)
+    scalar[0].advance(5)
+    assert physics.advance([0], [5]) == {}
+    np.testing.assert_array_equal(scalar[0].data.qpos, batched[0].data.qpos)
 
 
 def test_batched_physics_is_bit_identical_to_mj_step() -> None:

@@ -154,6 +154,28 @@ def test_a_physics_error_ends_that_sub_environment_alone() -> None:
     assert a[4]["_seed"].tolist() == [False, True, False]
 
 
+def test_a_mujoco_warning_ends_that_episode_and_the_next_one_runs() -> None:
+    """A NaN handle force in one sub-environment: MuJoCo's warning is its physics error, the
+    same as the scalar plant's; the episode after it (a reset row, its warning counters zeroed
+    with the state) runs on equal to the sync vector to the bit."""
+    from friwalk_mj.plant import HandleForces
+
+    vec, sync = _pair(2, scenario=MUJOCO, overrides=["duration=0.3"])
+    vec.reset(seed=4)
+    sync.reset(seed=4)
+    _lockstep(vec, sync, 5, seed=6)
+    for env in (vec.envs[1], sync.envs[1].unwrapped):  # type: ignore[attr-defined]
+        env.loop.person.step = lambda truth: HandleForces((math.nan, 0.0), (0.0, 0.0))
+    zeros = np.zeros((2, 2), dtype=np.float32)
+    for k in range(2):  # the push is read at the end of a step, integrated in the next
+        a, b = vec.step(zeros), sync.step(zeros)
+        _same_step(a, b, f"NaN {k}")
+    assert a[2].tolist() == [False, True]
+    assert "MuJoCo warning" in a[4]["physics_error"][1]
+    ends = _lockstep(vec, sync, 62, seed=7)
+    assert (ends >= 2).all(), ends
+
+
 def test_unicycle_vector_equals_sync_and_reset_seeds() -> None:
     """No MuJoCo plant, no batch: the sub-environments step on their own; seeds as a list."""
     vec, sync = _pair(3, scenario="s-curve", overrides=["plant=unicycle", "duration=0.4"])

@@ -108,10 +108,14 @@ class _Group:
         ]
 
     def load(self, walker: int) -> None:
-        """Copy the walker's whole state (after its reset) into its simulation's row."""
+        """Copy the walker's whole state (after its reset) into its simulation's row, with its
+        warning counters (a reset zeroes them: a row keeping an earlier run's warnings would fail
+        the walker's next step)."""
         row, data = self.row[walker], self.plants[self.row[walker]].data
         for name, values in self.state.items():
             values[row] = getattr(data, name)
+        for i, warning in enumerate(data.warning):
+            self.warnings[row, i] = (warning.lastinfo, warning.number)
 
     def store(self, walker: int) -> None:
         """Copy the walker's whole simulation (``Batch.get_data``) into its plant's ``MjData``."""

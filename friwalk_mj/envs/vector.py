@@ -40,6 +40,7 @@ from friwalk_mj import scenarios
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.envs.env import DEFAULT_TUNNEL, BrakeGuidanceEnv
 from friwalk_mj.envs.episodes import EpisodeFamily
+from friwalk_mj.envs.observation import SIZE
 from friwalk_mj.envs.reward import RewardWeights
 from friwalk_mj.mujoco_plant import MujocoPlant
 from friwalk_mj.plant import PhysicsError
@@ -105,7 +106,7 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.observation_space = batch_space(first.observation_space, num_envs)
         self.action_space = batch_space(first.action_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=np.bool_)
-        self._observations = np.zeros(self.observation_space.shape, dtype=np.float64)
+        self._observations = np.zeros((num_envs, SIZE), dtype=np.float64)
         self._physics: Any = None  # friwalk_mj.batch.physics.BatchPhysics, imported lazily
         self._slot: dict[int, int] = {}  # sub-environment -> its walker in the batch
         self._batched: list[MujocoPlant] = []  # the batch's plants, in slot order
@@ -207,10 +208,12 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                     env.plant.advance(env.loop.substeps)  # type: ignore[union-attr]
                 except PhysicsError as error:
                     errors[i] = error
-        for error in errors.values():
-            if not isinstance(error, PhysicsError):
-                raise error  # what the scalar environment's step would raise
-        return errors  # type: ignore[return-value]
+        physical: dict[int, PhysicsError] = {}
+        for i, failure in errors.items():
+            if not isinstance(failure, PhysicsError):
+                raise failure  # what the scalar environment's step would raise
+            physical[i] = failure
+        return physical
 
     def _reload(self, reset: Sequence[int]) -> None:
         """After the sub-environments ``reset`` reset their plants: their batch rows reloaded,
