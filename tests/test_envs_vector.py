@@ -86,11 +86,12 @@ def test_make_vec_returns_the_vector_entry_point() -> None:
 
 def test_mujoco_episodes_equal_sync_to_the_bit_across_autoresets() -> None:
     """Two MuJoCo sub-environments drawing their own episodes (paths, start poses, people,
-    seeds), 0.6 s long, under random levels: every observation, reward, flag and info equal to
+    seeds), 0.6 s long, under random levels, the batch on two threads: every observation, reward, flag and info equal to
     the sync vector's to the bit, over at least two episodes each (the NEXT_STEP resets reload
     the batch rows)."""
-    vec, sync = _pair(2, scenario=MUJOCO, overrides=["duration=0.6"])
-    assert isinstance(vec, BrakeGuidanceVectorEnv)
+    kwargs: dict[str, Any] = {"scenario": MUJOCO, "overrides": ["duration=0.6"]}
+    vec = BrakeGuidanceVectorEnv(2, nthread=2, **kwargs)  # the batch on two MuJoCo threads
+    sync = gymnasium.make_vec(envs.ENV_ID, num_envs=2, vectorization_mode="sync", **kwargs)
     a, b = vec.reset(seed=5), sync.reset(seed=5)
     np.testing.assert_array_equal(a[0], b[0])
     _same_infos(a[1], b[1], "reset")
