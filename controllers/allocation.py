@@ -23,8 +23,10 @@ Feasible set (eqs. 15-16): N = [lo_r - hi_l, hi_r - lo_l]. Outside N the best ef
 to diff clamped to N: the single box vertex attaining the nearest end of N.
 
 Which box a brake gives a wheel is the brake model's business (``controllers.brakes``); this
-module only solves the allocation. All functions take and return plain floats: it is the
-per-tick hot path.
+module only solves the allocation. The functions take and return plain floats (the per-tick hot
+path); :func:`allocate_boxes_batch` is :func:`allocate_boxes` for N walkers' (N,) arrays, the
+same comparisons and operations in the same order, so equal to it element by element to the bit
+(a numpy form of the scalar one would cost a scalar tick microseconds per operation).
 """
 
 from __future__ import annotations
@@ -32,16 +34,22 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from friwalk_mj.controllers.validation import InvalidParameter, positive
 
 __all__ = [
     "BrakeTorques",
     "allocate_boxes",
+    "allocate_boxes_batch",
     "capacity_box",
+    "capacity_boxes_batch",
     "feasible_range",
     "rocb_factor",
+    "rocb_factor_batch",
     "solve_box",
     "solve_ocb",
+    "viscous_boxes_batch",
 ]
 
 
@@ -117,6 +125,62 @@ def allocate_boxes(
     elif tau_r > r_hi:
         tau_r = r_hi
     return BrakeTorques(tau_l, tau_r, True)
+
+
+def allocate_boxes_batch(
+    l_lo: np.ndarray,
+    l_hi: np.ndarray,
+    r_lo: np.ndarray,
+    r_hi: np.ndarray,
+    diff: np.ndarray,
+    gamma: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`allocate_boxes` element by element on (N,) arrays: (tau_left, tau_right, feasible).
+
+    Every branch of the scalar form is evaluated and the one it takes is selected with the same
+    comparison, so each element equals the scalar result to the bit (signed zeros included).
+    """
+    n_lo = r_lo - l_hi
+    n_hi = r_hi - l_lo
+    upper = diff >= n_hi
+    lower = ~upper & (diff <= n_lo)
+    nan = diff != diff
+    u = diff
+    i_lo = r_lo - u
+    i_lo = np.where(i_lo < l_lo, l_lo, i_lo)
+    i_hi = r_hi - u
+    i_hi = np.where(i_hi > l_hi, l_hi, i_hi)
+    q1 = np.where(i_lo > 0.0, i_lo, np.where(i_hi < 0.0, i_hi, 0.0))
+    t = -u
+    q2 = np.where(t < i_lo, i_lo, np.where(t > i_hi, i_hi, t))
+    tau_l = np.where(gamma == 1.0, q1, gamma * q1 + (1.0 - gamma) * q2)
+    tau_l = np.where(tau_l < l_lo, l_lo, np.where(tau_l > l_hi, l_hi, tau_l))
+    tau_r = tau_l + u
+    tau_r = np.where(tau_r < r_lo, r_lo, np.where(tau_r > r_hi, r_hi, tau_r))
+    tau_l = np.where(upper, l_lo, np.where(lower, l_hi, np.where(nan, 0.0, tau_l)))
+    tau_r = np.where(upper, r_hi, np.where(lower, r_lo, np.where(nan, 0.0, tau_r)))
+    feasible = np.where(upper, diff == n_hi, np.where(lower, diff == n_lo, ~nan))
+    return tau_l, tau_r, feasible
+
+
+def viscous_boxes_batch(
+    b_max: np.ndarray, wheel_speed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The boxes of :func:`solve_ocb` for N wheels, (lo, hi) arrays, equal to its to the bit."""
+    t = -b_max * wheel_speed
+    t = np.where(t - t != 0.0, 0.0, t)
+    return np.where(t < 0.0, t, 0.0), np.where(t > 0.0, t, 0.0)
+
+
+def capacity_boxes_batch(
+    wheel_speed: np.ndarray, capacity: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`capacity_box` for N wheels, (lo, hi) arrays, equal to its to the bit."""
+    finite = wheel_speed - wheel_speed == 0.0
+    return (
+        np.where((wheel_speed > 0.0) & finite, -capacity, 0.0),
+        np.where((wheel_speed < 0.0) & finite, capacity, 0.0),
+    )
 
 
 def _check_gamma(gamma: float) -> None:
@@ -272,3 +336,17 @@ def rocb_factor(l: float, theta_tilde: float, T_d: float) -> float:
     if v < T_d:
         return v / T_d
     return 1.0
+
+
+def rocb_factor_batch(l: np.ndarray, theta_tilde: np.ndarray, T_d: np.ndarray) -> np.ndarray:
+    """:func:`rocb_factor` for N walkers' (N,) arrays, equal to it to the bit.
+
+    Raises:
+        InvalidParameter: if any T_d is not finite and > 0.
+    """
+    bad = ~((T_d > 0.0) & (T_d < math.inf))
+    if bad.any():
+        raise InvalidParameter(f"T_d must be finite and > 0, got {float(T_d[bad][0])!r}")
+    v = 0.5 * (l * l + theta_tilde * theta_tilde)
+    with np.errstate(all="ignore"):
+        return np.where(v < T_d, v / T_d, 1.0)

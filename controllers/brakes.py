@@ -12,6 +12,13 @@ A brake model tells the guidance and the estimators everything they need about t
 - ``time_constant``: the actuator lag, a first-order response of the applied level to the
   commanded one (0: instantaneous, the paper's brake).
 
+``acting_speeds_batch``, ``allocate_batch`` and ``levels_batch`` are those three for N walkers'
+brakes of one class on (N,) arrays (the vectorised paper controller's): brake by brake by
+default, and for the two kinds here the same operations on arrays, equal to the scalar forms
+element by element to the bit (tests/test_paper_batch.py). A class's own vectorised forms serve
+only that class (:func:`batch_kind`): a subclass that changes a scalar method gets the
+brake-by-brake ones unless it defines its own.
+
 The plants realise each kind in their own terms (``friwalk_mj.unicycle``,
 ``friwalk_mj.mujoco_plant``), each keyed by the model's type. Adding a kind is one class here
 (registered in :data:`BRAKE_KINDS` by its ``kind``), one per plant, and a test.
@@ -33,10 +40,21 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
-from friwalk_mj.controllers.allocation import BrakeTorques, allocate_boxes, capacity_box, solve_ocb
+import numpy as np
+
+from friwalk_mj.controllers.allocation import (
+    BrakeTorques,
+    allocate_boxes,
+    allocate_boxes_batch,
+    capacity_box,
+    capacity_boxes_batch,
+    solve_ocb,
+    viscous_boxes_batch,
+)
 from friwalk_mj.controllers.validation import (
     InvalidParameter,
     in_range,
@@ -50,6 +68,7 @@ __all__ = [
     "BrakeSpec",
     "FrictionBrake",
     "ViscousBrake",
+    "batch_kind",
 ]
 
 # A first-order brake slower than this is not a brake a guidance can steer with [s].
@@ -114,6 +133,114 @@ class BrakeModel(ABC):
 
     def _check_time_constant(self) -> None:
         in_range("brake", "time_constant", self.time_constant, 0.0, MAX_TIME_CONSTANT, "s")
+
+    @classmethod
+    def acting_speeds_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        tau_h_left: np.ndarray,
+        tau_h_right: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`acting_speeds` of N brakes of this class on (N,) arrays (default: one by one)."""
+        rows = [
+            b.acting_speeds(*args)
+            for b, *args in zip(
+                brakes,
+                wheel_speed_left.tolist(),
+                wheel_speed_right.tolist(),
+                tau_h_left.tolist(),
+                tau_h_right.tolist(),
+                speed_resolution.tolist(),
+                strict=True,
+            )
+        ]
+        return _columns(rows, 2)  # type: ignore[return-value]
+
+    @classmethod
+    def allocate_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        torque_difference: np.ndarray,
+        gamma: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`allocate` of N brakes of this class on (N,) arrays: (tau_left, tau_right,
+        feasible) (default: one by one)."""
+        rows = [
+            b.allocate(*args)
+            for b, *args in zip(
+                brakes,
+                wheel_speed_left.tolist(),
+                wheel_speed_right.tolist(),
+                torque_difference.tolist(),
+                gamma.tolist(),
+                speed_resolution.tolist(),
+                strict=True,
+            )
+        ]
+        tau_l, tau_r, feasible = _columns(rows, 3)
+        return tau_l, tau_r, feasible != 0.0
+
+    @classmethod
+    def levels_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        tau_left: np.ndarray,
+        tau_right: np.ndarray,
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`levels` of N brakes of this class on (N,) arrays (default: one by one)."""
+        rows = [
+            b.levels(*args)
+            for b, *args in zip(
+                brakes,
+                tau_left.tolist(),
+                tau_right.tolist(),
+                wheel_speed_left.tolist(),
+                wheel_speed_right.tolist(),
+                speed_resolution.tolist(),
+                strict=True,
+            )
+        ]
+        return _columns(rows, 2)  # type: ignore[return-value]
+
+
+def batch_kind(brake: BrakeModel) -> type[BrakeModel]:
+    """The class whose ``*_batch`` forms compute for ``brake``: its own class if that defines
+    them itself (all three), else :class:`BrakeModel` (brake by brake through the scalar
+    methods, which a subclass may have changed)."""
+    kind = type(brake)
+    return kind if "allocate_batch" in vars(kind) else BrakeModel
+
+
+def _field(brakes: Sequence[BrakeModel], name: str) -> np.ndarray:
+    """The parameter ``name`` of N brakes of one class as an (N,) float array."""
+    return np.array([getattr(b, name) for b in brakes], dtype=float)
+
+
+def _columns(rows: Sequence[Sequence[float]], width: int) -> tuple[np.ndarray, ...]:
+    """The columns of N rows of ``width`` numbers as (N,) float arrays."""
+    return tuple(np.array(rows, dtype=float).reshape(len(rows), width).T.copy())
+
+
+def _check_resolutions(speed_resolution: np.ndarray) -> None:
+    """:func:`_check_resolution` for N walkers."""
+    bad = ~((speed_resolution >= 0.0) & (speed_resolution < math.inf))
+    if bad.any():
+        _check_resolution(float(speed_resolution[bad][0]))
+
+
+def _check_gammas(gamma: np.ndarray) -> None:
+    bad = ~((gamma >= 0.0) & (gamma <= 1.0))
+    if bad.any():
+        raise InvalidParameter(f"gamma must be in [0, 1], got {float(gamma[bad][0])!r}")
 
 
 @dataclass(frozen=True)
@@ -187,6 +314,54 @@ class ViscousBrake(BrakeModel):
         return -self.b_max * wheel_speed_left, -self.b_max * wheel_speed_right
 
     @classmethod
+    def acting_speeds_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        tau_h_left: np.ndarray,
+        tau_h_right: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """As measured."""
+        return wheel_speed_left, wheel_speed_right
+
+    @classmethod
+    def allocate_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        torque_difference: np.ndarray,
+        gamma: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`allocate` (:func:`solve_ocb`) for N brakes."""
+        b_max = _field(brakes, "b_max")
+        _check_gammas(gamma)
+        l_lo, l_hi = viscous_boxes_batch(b_max, wheel_speed_left)
+        r_lo, r_hi = viscous_boxes_batch(b_max, wheel_speed_right)
+        return allocate_boxes_batch(l_lo, l_hi, r_lo, r_hi, torque_difference, gamma)
+
+    @classmethod
+    def levels_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        tau_left: np.ndarray,
+        tau_right: np.ndarray,
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`levels` for N brakes."""
+        _check_resolutions(speed_resolution)
+        b_max = _field(brakes, "b_max")
+        b_l = _coefficients(tau_left, wheel_speed_left, b_max, speed_resolution)
+        b_r = _coefficients(tau_right, wheel_speed_right, b_max, speed_resolution)
+        level_l, level_r = b_l / b_max, b_r / b_max
+        return np.where(level_l < 1.0, level_l, 1.0), np.where(level_r < 1.0, level_r, 1.0)
+
+    @classmethod
     def from_spec(cls, spec: BrakeSpec, b_max: float) -> ViscousBrake:
         """The scenario's viscous brake on a walker whose damper gain is ``b_max``."""
         return cls(b_max=b_max, time_constant=spec.time_constant)
@@ -214,6 +389,20 @@ def _coefficient(tau: float, wheel_speed: float, b_max: float, speed_resolution:
     if b > b_max:
         return b_max
     return b
+
+
+def _coefficients(
+    tau: np.ndarray, wheel_speed: np.ndarray, b_max: np.ndarray, speed_resolution: np.ndarray
+) -> np.ndarray:
+    """:func:`_coefficient` for N wheels."""
+    speed = np.abs(wheel_speed)
+    released = (
+        ~(np.isfinite(tau) & np.isfinite(wheel_speed)) | (speed < speed_resolution) | (speed == 0.0)
+    )
+    with np.errstate(all="ignore"):
+        b = -tau / wheel_speed
+    b = np.where(b > 0.0, np.where(b > b_max, b_max, b), 0.0)
+    return np.where(released, 0.0, b)
 
 
 @dataclass(frozen=True)
@@ -318,6 +507,60 @@ class FrictionBrake(BrakeModel):
         return -math.copysign(t, wheel_speed_left), -math.copysign(t, wheel_speed_right)
 
     @classmethod
+    def acting_speeds_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        tau_h_left: np.ndarray,
+        tau_h_right: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`acting_speeds` for N brakes."""
+        return (
+            _about_to_turn_batch(wheel_speed_left, tau_h_left, speed_resolution),
+            _about_to_turn_batch(wheel_speed_right, tau_h_right, speed_resolution),
+        )
+
+    @classmethod
+    def allocate_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        torque_difference: np.ndarray,
+        gamma: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`allocate` for N brakes."""
+        _check_resolutions(speed_resolution)
+        _check_gammas(gamma)
+        t_max = _field(brakes, "torque_max")
+        w_l = np.where(np.abs(wheel_speed_left) < speed_resolution, 0.0, wheel_speed_left)
+        w_r = np.where(np.abs(wheel_speed_right) < speed_resolution, 0.0, wheel_speed_right)
+        l_lo, l_hi = capacity_boxes_batch(w_l, t_max)
+        r_lo, r_hi = capacity_boxes_batch(w_r, t_max)
+        return allocate_boxes_batch(l_lo, l_hi, r_lo, r_hi, torque_difference, gamma)
+
+    @classmethod
+    def levels_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        tau_left: np.ndarray,
+        tau_right: np.ndarray,
+        wheel_speed_left: np.ndarray,
+        wheel_speed_right: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`levels` for N brakes."""
+        _check_resolutions(speed_resolution)
+        t_max = _field(brakes, "torque_max")
+        return (
+            _friction_levels(tau_left, wheel_speed_left, t_max, speed_resolution),
+            _friction_levels(tau_right, wheel_speed_right, t_max, speed_resolution),
+        )
+
+    @classmethod
     def from_spec(cls, spec: BrakeSpec, b_max: float) -> FrictionBrake:
         """The scenario's friction brake (its capacity is the scenario's, not the MJCF's)."""
         return cls(torque_max=spec.torque_max, time_constant=spec.time_constant)
@@ -328,6 +571,14 @@ def _about_to_turn(wheel_speed: float, push: float, resolution: float) -> float:
     if abs(wheel_speed) >= resolution or push == 0.0 or not math.isfinite(push):
         return wheel_speed
     return math.copysign(resolution, push)
+
+
+def _about_to_turn_batch(
+    wheel_speed: np.ndarray, push: np.ndarray, resolution: np.ndarray
+) -> np.ndarray:
+    """:func:`_about_to_turn` for N wheels."""
+    keep = (np.abs(wheel_speed) >= resolution) | (push == 0.0) | ~np.isfinite(push)
+    return np.where(keep, wheel_speed, np.copysign(resolution, push))
 
 
 def _friction_level(
@@ -343,6 +594,17 @@ def _friction_level(
     if level > 1.0:
         return 1.0
     return level
+
+
+def _friction_levels(
+    tau: np.ndarray, wheel_speed: np.ndarray, torque_max: np.ndarray, speed_resolution: np.ndarray
+) -> np.ndarray:
+    """:func:`_friction_level` for N wheels."""
+    with np.errstate(all="ignore"):
+        pushing = (np.abs(wheel_speed) >= speed_resolution) & (tau * wheel_speed > 0.0)
+        level = np.abs(tau) / torque_max
+    released = ~(np.isfinite(tau) & np.isfinite(wheel_speed)) | pushing | ~(level > 0.0)
+    return np.where(released, 0.0, np.where(level > 1.0, 1.0, level))
 
 
 BRAKE_KINDS: dict[str, type[ViscousBrake] | type[FrictionBrake]] = {

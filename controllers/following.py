@@ -23,8 +23,11 @@ Decisions where the method is open (docs/method.md, section 4; tested in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import astuple, dataclass
 from typing import NamedTuple
+
+import numpy as np
 
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.validation import InvalidParameter, in_range, number, positive
@@ -77,6 +80,10 @@ class FollowingGains:
                 f"k_delta must lie in [3 pi/8, pi] = [1.178, 3.142], got {self.k_delta!r}"
             )
         in_range("gains", "v_d", self.v_d, 0.0, MAX_WALKING_SPEED, "m/s (a walking speed)")
+
+    def as_tuple(self) -> tuple[float, ...]:
+        """(k1, ..., k8, k_delta, v_d): the order of :func:`follow_batch`'s gain rows."""
+        return astuple(self)
 
 
 class FollowingInputs(NamedTuple):
@@ -196,3 +203,108 @@ def follow(
         + g.k8 * (v - g.v_d) * (v - g.v_d)
     )
     return FollowingOutput(u_n, u_f, p, l, th, delta, omega_d, omega_d_dot, s_dot, V_d)
+
+
+class FollowingOutputs(NamedTuple):
+    """:class:`FollowingOutput` of N walkers, each field an (N,) array."""
+
+    u_n: np.ndarray
+    u_f: np.ndarray
+    p: np.ndarray
+    l: np.ndarray
+    theta_tilde: np.ndarray
+    delta: np.ndarray
+    omega_d: np.ndarray
+    omega_d_dot: np.ndarray
+    s_dot: np.ndarray
+    V_d: np.ndarray
+
+
+def follow_batch(
+    paths: Sequence[Path],
+    s: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    v: np.ndarray,
+    omega: np.ndarray,
+    v_dot: np.ndarray,
+    gains: np.ndarray,
+    a_f: np.ndarray,
+    a_n: np.ndarray,
+) -> FollowingOutputs:
+    """:func:`follow` for N walkers (given v', v'' = 0), each argument an (N,) array but
+    ``paths`` (one per walker) and ``gains`` (10, N), the rows in
+    :meth:`FollowingGains.as_tuple`'s order.
+
+    Equal to :func:`follow` walker by walker to the bit: the Frenet errors and the curvature are
+    the path's own (per walker), the chain is the same operations in the same order on arrays,
+    and tanh and the cube (where numpy's differ from math's in the last bit) are math's,
+    element by element.
+    """
+    k1, k2, k3, k4, k5, k6, k7, k8, k_delta, v_d = gains
+    frames = [
+        (*path.frenet(xp, yp, th, sk), path.curvature(sk))
+        for path, xp, yp, th, sk in zip(
+            paths, x.tolist(), y.tolist(), theta.tolist(), s.tolist(), strict=True
+        )
+    ]
+    p, l, th, c = np.array(frames, dtype=float).reshape(len(frames), 4).T
+    with np.errstate(all="ignore"):
+        u_f = -k5 * (v - v_d) / a_f
+        cos_th, sin_th = np.cos(th), np.sin(th)
+        s_dot = v * cos_th + k2 * p
+        p_dot = -s_dot * (1.0 - c * l) + v * cos_th
+        l_dot = -c * s_dot * p + v * sin_th
+        th_dot = omega - c * s_dot
+
+        xv = l * v
+        xv_dot = l_dot * v + l * v_dot
+        tanh_x = np.array([math.tanh(e) for e in xv.tolist()], dtype=float)
+        sech2 = 1.0 - tanh_x * tanh_x
+        delta = -k_delta * tanh_x
+        delta_dot = -k_delta * sech2 * xv_dot
+
+        err = th - delta
+        half_sum, half_diff = 0.5 * (th + delta), 0.5 * err
+        sinc_h = _sinc_batch(half_diff)
+        S = np.cos(half_sum) * sinc_h
+        S_dot = -np.sin(half_sum) * 0.5 * (th_dot + delta_dot) * sinc_h + np.cos(
+            half_sum
+        ) * _sinc_prime_batch(half_diff) * 0.5 * (th_dot - delta_dot)
+
+        k61 = k6 / k1
+        omega_d = c * s_dot + delta_dot - k61 * xv * S - k3 * err
+
+        s_ddot = v_dot * cos_th - v * sin_th * th_dot + k2 * p_dot
+        l_ddot = -c * s_ddot * p - c * s_dot * p_dot + v_dot * sin_th + v * cos_th * th_dot
+        xv_ddot = l_ddot * v + 2.0 * l_dot * v_dot + l * 0.0
+        delta_ddot = -k_delta * sech2 * (xv_ddot - 2.0 * tanh_x * xv_dot * xv_dot)
+        omega_d_dot = (
+            c * s_ddot + delta_ddot - k61 * (xv_dot * S + xv * S_dot) - k3 * (th_dot - delta_dot)
+        )
+
+        u_n = (omega_d_dot - (k1 / k7) * err - k4 * (omega - omega_d)) / a_n
+        V_d = 0.5 * (
+            k6 * (p * p + l * l)
+            + k1 * err * err
+            + k7 * (omega - omega_d) * (omega - omega_d)
+            + k8 * (v - v_d) * (v - v_d)
+        )
+    return FollowingOutputs(u_n, u_f, p, l, th, delta, omega_d, omega_d_dot, s_dot, V_d)
+
+
+def _sinc_batch(x: np.ndarray) -> np.ndarray:
+    """:func:`_sinc` for N arguments."""
+    return np.where(np.abs(x) < 1e-4, 1.0 - x * x / 6.0, np.sin(x) / x)
+
+
+def _sinc_prime_batch(x: np.ndarray) -> np.ndarray:
+    """:func:`_sinc_prime` for N arguments (the cube is Python's, where numpy's differs)."""
+    small = np.abs(x) < 1e-3
+    out = (x * np.cos(x) - np.sin(x)) / (x * x)
+    if small.any():
+        xs = x[small]
+        cube = np.array([e**3 for e in xs.tolist()], dtype=float)
+        out[small] = -xs / 3.0 + cube / 30.0
+    return out

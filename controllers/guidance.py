@@ -26,18 +26,28 @@ Infeasibility policies:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
 
-from friwalk_mj.controllers.allocation import rocb_factor
-from friwalk_mj.controllers.brakes import BrakeModel
+import numpy as np
+
+from friwalk_mj.controllers.allocation import rocb_factor, rocb_factor_batch
+from friwalk_mj.controllers.brakes import BrakeModel, batch_kind
 from friwalk_mj.controllers.following import (
     FollowingGains,
     FollowingInputs,
     FollowingOutput,
     follow,
+    follow_batch,
 )
-from friwalk_mj.controllers.interface import BrakeAction, ControllerContext, Observation
+from friwalk_mj.controllers.interface import (
+    BatchAction,
+    BatchObservation,
+    BrakeAction,
+    ControllerContext,
+    Observation,
+)
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.validation import InvalidParameter, one_of, positive, within
 from friwalk_mj.controllers.walker import WalkerParams, body_velocity
@@ -159,6 +169,17 @@ class GuidanceOutput(NamedTuple):
     feasible: bool
     V: float
     law: FollowingOutput
+
+
+def _state_row(state: GuidanceState) -> tuple[float, ...]:
+    """The state as step_batch gathers it: its fields, a NaN thrust difference for None, and
+    1.0 when there is one."""
+    thrust = state.thrust_difference
+    return (
+        *state[:6],
+        math.nan if thrust is None else thrust,
+        0.0 if thrust is None else 1.0,
+    )
 
 
 def initial_state(path: Path, x: float, y: float) -> GuidanceState:
@@ -296,6 +317,13 @@ class PaperController:
             context.walker, context.path, context.brake, context.dt, context.speed_resolution
         )
         self.state: GuidanceState | None = None
+        p, w = self.params, context.walker
+        # The constants in the order step_batch takes them (params and walker are frozen).
+        self._constants = (
+            *p.gains.as_tuple(), p.T_d, p.gamma, float(p.policy == "stop_and_release"),
+            p.hold_time, p.release_time, p.v_dot_time_constant, p.thrust_time_constant,
+            w.r, w.d, w.b_w, w.a_f, w.a_n, context.dt, context.speed_resolution,
+        )  # fmt: skip
 
     def reset(self) -> None:
         self.state = None
@@ -325,5 +353,136 @@ class PaperController:
                 "brake_difference": out.brake_difference,
                 "f": out.f,
                 "infeasible": 0.0 if out.feasible else 1.0,
+            },
+        )
+
+    @classmethod
+    def step_batch(
+        cls, controllers: Sequence[PaperController], obs: BatchObservation
+    ) -> BatchAction:
+        """:meth:`step` for N controllers at once (``controllers.interface.BatchController``).
+
+        :func:`guidance_step` on (N,) arrays, each walker with its own parameters, walker, path
+        and brake: the Frenet errors per walker on its own path, the brake models by class
+        (``BrakeModel.*_batch``), every equation the scalar one's operations in the same order
+        (``follow_batch``, ``allocate_boxes_batch``), so each walker's action and state equal
+        :meth:`step`'s to the bit. Implausible inputs release their walkers as in
+        :func:`_released`; the states are written back only once everything is computed.
+        """
+        n = len(controllers)
+        previous = [
+            c.state if c.state is not None else initial_state(c.context.path, x, y)
+            for c, x, y in zip(controllers, obs.x.tolist(), obs.y.tolist(), strict=True)
+        ]
+        const = np.array([c._constants for c in controllers], dtype=float).reshape(n, 24).T
+        gains = const[:10]
+        (T_d, gamma, stop_and_release, hold_time, release_time, v_dot_tc, thrust_tc) = const[10:17]
+        r, d, b_w, a_f, a_n, dt, resolution = const[17:]
+        state = np.array([_state_row(st) for st in previous], dtype=float).reshape(n, 8)
+        t, s, v_prev, v_dot_prev, hold_until, release_until, thrust_prev, has_thrust = state.T
+        tau_h_l = obs.tau_h_left + obs.tau_g_left
+        tau_h_r = obs.tau_h_right + obs.tau_g_right
+        p_, w_, q_ = _POSITION_BOUND, _SPEED_BOUND, _TORQUE_BOUND
+        with np.errstate(invalid="ignore"):
+            plausible = (
+                (np.abs(obs.x) <= p_) & (np.abs(obs.y) <= p_) & (np.abs(obs.theta) <= p_)
+                & (np.abs(obs.wheel_speed_left) <= w_) & (np.abs(obs.wheel_speed_right) <= w_)
+                & (np.abs(tau_h_l) <= q_) & (np.abs(tau_h_r) <= q_)
+            )  # fmt: skip
+        k = np.flatnonzero(plausible)
+        nan = np.full(n, math.nan)
+        level_l, level_r, hold = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
+        law_l, law_th, V, V_d, u_n = nan.copy(), nan.copy(), nan.copy(), nan.copy(), nan.copy()
+        difference, f, feasible = nan.copy(), nan.copy(), np.zeros(n, dtype=bool)
+        new_s, new_v_prev, new_v_dot = s.copy(), v_prev.copy(), v_dot_prev.copy()
+        new_hold, new_release = hold_until.copy(), release_until.copy()
+        new_thrust, new_has_thrust = thrust_prev.copy(), has_thrust != 0.0
+        if k.size:
+            w_l, w_r = obs.wheel_speed_left[k], obs.wheel_speed_right[k]
+            dt_k, rk = dt[k], r[k]
+            v = rk * (w_r + w_l) / 2.0
+            omega = rk * (w_r - w_l) / d[k]
+            alpha = dt_k / (v_dot_tc[k] + dt_k)
+            v_dot = v_dot_prev[k] + alpha * ((v - v_prev[k]) / dt_k - v_dot_prev[k])
+            law = follow_batch(
+                [controllers[i].context.path for i in k.tolist()],
+                s[k], obs.x[k], obs.y[k], obs.theta[k], v, omega, v_dot,
+                gains[:, k], a_f[k], a_n[k],
+            )  # fmt: skip
+            thrust = tau_h_r[k] - tau_h_l[k]
+            filtered = (thrust_tc[k] > 0.0) & (has_thrust[k] != 0.0)
+            beta = dt_k / (thrust_tc[k] + dt_k)
+            previous_thrust = thrust_prev[k]
+            thrust = np.where(filtered, previous_thrust + beta * (thrust - previous_thrust), thrust)
+            diff_k = law.u_n - thrust + b_w[k] * (w_r - w_l)
+            V_k = 0.5 * (law.l * law.l + law.theta_tilde * law.theta_tilde)
+            f_k = rocb_factor_batch(law.l, law.theta_tilde, T_d[k])
+            res_k = resolution[k]
+            acting_l, acting_r = np.empty_like(w_l), np.empty_like(w_r)
+            tau_l, tau_r = np.empty_like(w_l), np.empty_like(w_r)
+            feasible_k = np.empty(k.size, dtype=bool)
+            lvl_l, lvl_r = np.empty_like(w_l), np.empty_like(w_r)
+            request = f_k * diff_k
+            brakes = [controllers[i].context.brake for i in k.tolist()]
+            groups: dict[type[BrakeModel], list[int]] = {}
+            for j, brake in enumerate(brakes):
+                groups.setdefault(batch_kind(brake), []).append(j)
+            for kind, members in groups.items():
+                g = np.array(members)
+                group = [brakes[j] for j in members]
+                al, ar = kind.acting_speeds_batch(
+                    group, w_l[g], w_r[g], tau_h_l[k][g], tau_h_r[k][g], res_k[g]
+                )
+                tl, tr, fe = kind.allocate_batch(group, al, ar, request[g], gamma[k][g], res_k[g])
+                ll, lr = kind.levels_batch(group, tl, tr, al, ar, res_k[g])
+                acting_l[g], acting_r[g], tau_l[g], tau_r[g] = al, ar, tl, tr
+                feasible_k[g], lvl_l[g], lvl_r[g] = fe, ll, lr
+            t_k, hold_k, release_k = t[k], hold_until[k], release_until[k]
+            moving = np.abs(v) >= rk * res_k
+            stop = (
+                (stop_and_release[k] != 0.0)
+                & (t_k >= hold_k) & (t_k >= release_k) & ~feasible_k & moving
+            )  # fmt: skip
+            hold_k = np.where(stop, t_k + hold_time[k], hold_k)
+            release_k = np.where(stop, hold_k + release_time[k], release_k)
+            held = t_k < hold_k
+            level_l[k] = np.where(held, 1.0, lvl_l)
+            level_r[k] = np.where(held, 1.0, lvl_r)
+            hold[k] = held
+            law_l[k], law_th[k], V[k], V_d[k], u_n[k] = (
+                law.l,
+                law.theta_tilde,
+                V_k,
+                law.V_d,
+                law.u_n,
+            )
+            difference[k], f[k], feasible[k] = diff_k, f_k, feasible_k
+            new_s[k] = s[k] + law.s_dot * dt_k
+            new_v_prev[k], new_v_dot[k] = v, v_dot
+            new_hold[k], new_release[k] = hold_k, release_k
+            new_thrust[k], new_has_thrust[k] = thrust, True
+        new_t = t + dt
+        rows = zip(
+            new_t.tolist(), new_s.tolist(), new_v_prev.tolist(), new_v_dot.tolist(),
+            new_hold.tolist(), new_release.tolist(), new_thrust.tolist(),
+            new_has_thrust.tolist(), strict=True,
+        )  # fmt: skip
+        for c, (tt, ss, vp, vd, hu, ru, th, has) in zip(controllers, rows, strict=True):
+            c.state = GuidanceState(tt, ss, vp, vd, hu, ru, th if has else None)
+        released = obs.slip
+        return BatchAction(
+            np.where(released, 0.0, level_l),
+            np.where(released, 0.0, level_r),
+            hold & ~released,
+            {
+                "target_s": s,
+                "target_l": law_l,
+                "target_theta_tilde": law_th,
+                "V_target": V,
+                "V_d": V_d,
+                "u_n_d": u_n,
+                "brake_difference": difference,
+                "f": f,
+                "infeasible": np.where(feasible, 0.0, 1.0),
             },
         )
