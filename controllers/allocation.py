@@ -151,9 +151,13 @@ def allocate_boxes_batch(
     i_hi = r_hi - u
     i_hi = np.where(i_hi > l_hi, l_hi, i_hi)
     q1 = np.where(i_lo > 0.0, i_lo, np.where(i_hi < 0.0, i_hi, 0.0))
-    t = -u
-    q2 = np.where(t < i_lo, i_lo, np.where(t > i_hi, i_hi, t))
-    tau_l = np.where(gamma == 1.0, q1, gamma * q1 + (1.0 - gamma) * q2)
+    least_left = gamma == 1.0
+    if least_left.all():  # the paper's gamma: q2 is not needed
+        tau_l = q1
+    else:
+        t = -u
+        q2 = np.where(t < i_lo, i_lo, np.where(t > i_hi, i_hi, t))
+        tau_l = np.where(least_left, q1, gamma * q1 + (1.0 - gamma) * q2)
     tau_l = np.where(tau_l < l_lo, l_lo, np.where(tau_l > l_hi, l_hi, tau_l))
     tau_r = tau_l + u
     tau_r = np.where(tau_r < r_lo, r_lo, np.where(tau_r > r_hi, r_hi, tau_r))

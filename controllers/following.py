@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from friwalk_mj.controllers.path import Path
+from friwalk_mj.controllers.path import Path, frenet_batch
 from friwalk_mj.controllers.validation import InvalidParameter, in_range, number, positive
 from friwalk_mj.controllers.walker import WalkerParams
 
@@ -238,18 +238,12 @@ def follow_batch(
     :meth:`FollowingGains.as_tuple`'s order.
 
     Equal to :func:`follow` walker by walker to the bit: the Frenet errors and the curvature are
-    the path's own (per walker), the chain is the same operations in the same order on arrays,
+    :func:`~friwalk_mj.controllers.path.frenet_batch`'s, the chain is the same operations in the same order on arrays,
     and tanh and the cube (where numpy's differ from math's in the last bit) are math's,
     element by element.
     """
     k1, k2, k3, k4, k5, k6, k7, k8, k_delta, v_d = gains
-    frames = [
-        (*path.frenet(xp, yp, th, sk), path.curvature(sk))
-        for path, xp, yp, th, sk in zip(
-            paths, x.tolist(), y.tolist(), theta.tolist(), s.tolist(), strict=True
-        )
-    ]
-    p, l, th, c = np.array(frames, dtype=float).reshape(len(frames), 4).T
+    p, l, th, c = frenet_batch(paths, x, y, theta, s)
     with np.errstate(all="ignore"):
         u_f = -k5 * (v - v_d) / a_f
         cos_th, sin_th = np.cos(th), np.sin(th)

@@ -318,7 +318,8 @@ class PaperController:
         )
         self.state: GuidanceState | None = None
         p, w = self.params, context.walker
-        # The constants in the order step_batch takes them (params and walker are frozen).
+        # The constants in the order step_batch takes them (params and walker are frozen; the
+        # row names are _constants' below).
         self._constants = (
             *p.gains.as_tuple(), p.T_d, p.gamma, float(p.policy == "stop_and_release"),
             p.hold_time, p.release_time, p.v_dot_time_constant, p.thrust_time_constant,
@@ -374,12 +375,8 @@ class PaperController:
             c.state if c.state is not None else initial_state(c.context.path, x, y)
             for c, x, y in zip(controllers, obs.x.tolist(), obs.y.tolist(), strict=True)
         ]
-        const = np.array([c._constants for c in controllers], dtype=float).reshape(n, 24).T
-        gains = const[:10]
-        (T_d, gamma, stop_and_release, hold_time, release_time, v_dot_tc, thrust_tc) = const[10:17]
-        r, d, b_w, a_f, a_n, dt, resolution = const[17:]
-        state = np.array([_state_row(st) for st in previous], dtype=float).reshape(n, 8)
-        t, s, v_prev, v_dot_prev, hold_until, release_until, thrust_prev, has_thrust = state.T
+        const = _constants(controllers)
+        state = np.array([_state_row(st) for st in previous], dtype=float).reshape(n, 8).T
         tau_h_l = obs.tau_h_left + obs.tau_g_left
         tau_h_r = obs.tau_h_right + obs.tau_g_right
         p_, w_, q_ = _POSITION_BOUND, _SPEED_BOUND, _TORQUE_BOUND
@@ -389,100 +386,166 @@ class PaperController:
                 & (np.abs(obs.wheel_speed_left) <= w_) & (np.abs(obs.wheel_speed_right) <= w_)
                 & (np.abs(tau_h_l) <= q_) & (np.abs(tau_h_r) <= q_)
             )  # fmt: skip
-        k = np.flatnonzero(plausible)
-        nan = np.full(n, math.nan)
-        level_l, level_r, hold = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
-        law_l, law_th, V, V_d, u_n = nan.copy(), nan.copy(), nan.copy(), nan.copy(), nan.copy()
-        difference, f, feasible = nan.copy(), nan.copy(), np.zeros(n, dtype=bool)
-        new_s, new_v_prev, new_v_dot = s.copy(), v_prev.copy(), v_dot_prev.copy()
-        new_hold, new_release = hold_until.copy(), release_until.copy()
-        new_thrust, new_has_thrust = thrust_prev.copy(), has_thrust != 0.0
-        if k.size:
-            w_l, w_r = obs.wheel_speed_left[k], obs.wheel_speed_right[k]
-            dt_k, rk = dt[k], r[k]
-            v = rk * (w_r + w_l) / 2.0
-            omega = rk * (w_r - w_l) / d[k]
-            alpha = dt_k / (v_dot_tc[k] + dt_k)
-            v_dot = v_dot_prev[k] + alpha * ((v - v_prev[k]) / dt_k - v_dot_prev[k])
-            law = follow_batch(
-                [controllers[i].context.path for i in k.tolist()],
-                s[k], obs.x[k], obs.y[k], obs.theta[k], v, omega, v_dot,
-                gains[:, k], a_f[k], a_n[k],
-            )  # fmt: skip
-            thrust = tau_h_r[k] - tau_h_l[k]
-            filtered = (thrust_tc[k] > 0.0) & (has_thrust[k] != 0.0)
-            beta = dt_k / (thrust_tc[k] + dt_k)
-            previous_thrust = thrust_prev[k]
-            thrust = np.where(filtered, previous_thrust + beta * (thrust - previous_thrust), thrust)
-            diff_k = law.u_n - thrust + b_w[k] * (w_r - w_l)
-            V_k = 0.5 * (law.l * law.l + law.theta_tilde * law.theta_tilde)
-            f_k = rocb_factor_batch(law.l, law.theta_tilde, T_d[k])
-            res_k = resolution[k]
-            acting_l, acting_r = np.empty_like(w_l), np.empty_like(w_r)
-            tau_l, tau_r = np.empty_like(w_l), np.empty_like(w_r)
-            feasible_k = np.empty(k.size, dtype=bool)
-            lvl_l, lvl_r = np.empty_like(w_l), np.empty_like(w_r)
-            request = f_k * diff_k
-            brakes = [controllers[i].context.brake for i in k.tolist()]
-            groups: dict[type[BrakeModel], list[int]] = {}
-            for j, brake in enumerate(brakes):
-                groups.setdefault(batch_kind(brake), []).append(j)
-            for kind, members in groups.items():
-                g = np.array(members)
-                group = [brakes[j] for j in members]
-                al, ar = kind.acting_speeds_batch(
-                    group, w_l[g], w_r[g], tau_h_l[k][g], tau_h_r[k][g], res_k[g]
+        columns = (obs.x, obs.y, obs.theta, obs.wheel_speed_left, obs.wheel_speed_right)
+        if plausible.all():  # the usual tick: no copies
+            out, new = _guidance_batch(controllers, const, state, (*columns, tau_h_l, tau_h_r))
+        else:
+            # Implausible walkers: _released's output, the state unchanged but for the clock.
+            k = np.flatnonzero(plausible)
+            inside = [controllers[i] for i in k.tolist()]
+            nan = np.full(n, math.nan)
+            out = {name: nan for name in _OUTPUTS}
+            out["level_left"], out["level_right"] = np.zeros(n), np.zeros(n)
+            out["hold"], out["feasible"] = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+            new = state.copy()
+            if inside:
+                sub, new_sub = _guidance_batch(
+                    inside,
+                    const[:, k],
+                    state[:, k],
+                    tuple(column[k] for column in (*columns, tau_h_l, tau_h_r)),
                 )
-                tl, tr, fe = kind.allocate_batch(group, al, ar, request[g], gamma[k][g], res_k[g])
-                ll, lr = kind.levels_batch(group, tl, tr, al, ar, res_k[g])
-                acting_l[g], acting_r[g], tau_l[g], tau_r[g] = al, ar, tl, tr
-                feasible_k[g], lvl_l[g], lvl_r[g] = fe, ll, lr
-            t_k, hold_k, release_k = t[k], hold_until[k], release_until[k]
-            moving = np.abs(v) >= rk * res_k
-            stop = (
-                (stop_and_release[k] != 0.0)
-                & (t_k >= hold_k) & (t_k >= release_k) & ~feasible_k & moving
-            )  # fmt: skip
-            hold_k = np.where(stop, t_k + hold_time[k], hold_k)
-            release_k = np.where(stop, hold_k + release_time[k], release_k)
-            held = t_k < hold_k
-            level_l[k] = np.where(held, 1.0, lvl_l)
-            level_r[k] = np.where(held, 1.0, lvl_r)
-            hold[k] = held
-            law_l[k], law_th[k], V[k], V_d[k], u_n[k] = (
-                law.l,
-                law.theta_tilde,
-                V_k,
-                law.V_d,
-                law.u_n,
-            )
-            difference[k], f[k], feasible[k] = diff_k, f_k, feasible_k
-            new_s[k] = s[k] + law.s_dot * dt_k
-            new_v_prev[k], new_v_dot[k] = v, v_dot
-            new_hold[k], new_release[k] = hold_k, release_k
-            new_thrust[k], new_has_thrust[k] = thrust, True
-        new_t = t + dt
-        rows = zip(
-            new_t.tolist(), new_s.tolist(), new_v_prev.tolist(), new_v_dot.tolist(),
-            new_hold.tolist(), new_release.tolist(), new_thrust.tolist(),
-            new_has_thrust.tolist(), strict=True,
-        )  # fmt: skip
+                for name, values in sub.items():
+                    out[name] = out[name].copy()
+                    out[name][k] = values
+                new[:, k] = new_sub
+            new[0] = state[0] + const[_DT]
+        rows = zip(*new.tolist(), strict=True)
         for c, (tt, ss, vp, vd, hu, ru, th, has) in zip(controllers, rows, strict=True):
             c.state = GuidanceState(tt, ss, vp, vd, hu, ru, th if has else None)
         released = obs.slip
         return BatchAction(
-            np.where(released, 0.0, level_l),
-            np.where(released, 0.0, level_r),
-            hold & ~released,
+            np.where(released, 0.0, out["level_left"]),
+            np.where(released, 0.0, out["level_right"]),
+            out["hold"] & ~released,
             {
-                "target_s": s,
-                "target_l": law_l,
-                "target_theta_tilde": law_th,
-                "V_target": V,
-                "V_d": V_d,
-                "u_n_d": u_n,
-                "brake_difference": difference,
-                "f": f,
-                "infeasible": np.where(feasible, 0.0, 1.0),
+                "target_s": state[1],
+                "target_l": out["l"],
+                "target_theta_tilde": out["theta_tilde"],
+                "V_target": out["V"],
+                "V_d": out["V_d"],
+                "u_n_d": out["u_n"],
+                "brake_difference": out["brake_difference"],
+                "f": out["f"],
+                "infeasible": np.where(out["feasible"], 0.0, 1.0),
             },
         )
+
+
+# The rows of PaperController._constants (and of _constants' array) by name.
+_N_CONSTANTS = 24
+_T_D, _GAMMA, _STOP, _HOLD, _RELEASE, _V_DOT_TC, _THRUST_TC = range(10, 17)
+_R, _D, _B_W, _A_F, _A_N, _DT, _RESOLUTION = range(17, 24)
+_OUTPUTS = ("level_left", "level_right", "hold", "l", "theta_tilde", "V", "V_d", "u_n",
+            "brake_difference", "f", "feasible")  # fmt: skip
+# The last controllers step_batch saw and their constants: the engine calls it with the same
+# walkers tick after tick, and the constants never change (params and walker are frozen).
+_constants_cache: list[tuple[Sequence[PaperController], np.ndarray]] = []
+
+
+def _constants(controllers: Sequence[PaperController]) -> np.ndarray:
+    """The controllers' constants as a (24, N) array, row by row in ``_constants``' order."""
+    if _constants_cache:
+        seen, const = _constants_cache[0]
+        if len(seen) == len(controllers) and all(
+            a is b for a, b in zip(seen, controllers, strict=True)
+        ):
+            return const
+    rows = [c._constants for c in controllers]
+    const = np.array(rows, dtype=float).reshape(len(rows), _N_CONSTANTS).T.copy()
+    const.setflags(write=False)
+    _constants_cache[:] = [(tuple(controllers), const)]
+    return const
+
+
+def _guidance_batch(
+    controllers: Sequence[PaperController],
+    const: np.ndarray,
+    state: np.ndarray,
+    inputs: tuple[np.ndarray, ...],
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """:func:`guidance_step` for N walkers with plausible inputs: (outputs by ``_OUTPUTS``
+    name, the next state as an (8, N) array of ``_state_row`` rows)."""
+    x, y, theta, w_l, w_r, tau_h_l, tau_h_r = inputs
+    t, s, v_prev, v_dot_prev, hold_until, release_until, thrust_prev, has_thrust = state
+    dt, r, resolution = const[_DT], const[_R], const[_RESOLUTION]
+    v = r * (w_r + w_l) / 2.0
+    omega = r * (w_r - w_l) / const[_D]
+    alpha = dt / (const[_V_DOT_TC] + dt)
+    v_dot = v_dot_prev + alpha * ((v - v_prev) / dt - v_dot_prev)
+    law = follow_batch(
+        [c.context.path for c in controllers],
+        s, x, y, theta, v, omega, v_dot, const[:10], const[_A_F], const[_A_N],
+    )  # fmt: skip
+    thrust = tau_h_r - tau_h_l
+    thrust_tc = const[_THRUST_TC]
+    filtered = (thrust_tc > 0.0) & (has_thrust != 0.0)
+    if filtered.any():
+        beta = dt / (thrust_tc + dt)
+        thrust = np.where(filtered, thrust_prev + beta * (thrust - thrust_prev), thrust)
+    difference = law.u_n - thrust + const[_B_W] * (w_r - w_l)
+    V = 0.5 * (law.l * law.l + law.theta_tilde * law.theta_tilde)
+    f = rocb_factor_batch(law.l, law.theta_tilde, const[_T_D])
+    request = f * difference
+    brakes = [c.context.brake for c in controllers]
+    kinds = [batch_kind(brake) for brake in brakes]
+    if all(kind is kinds[0] for kind in kinds):
+        feasible, level_l, level_r = _brake_batch(
+            kinds[0], brakes, w_l, w_r, tau_h_l, tau_h_r, request, const[_GAMMA], resolution
+        )
+    else:
+        feasible = np.empty(len(brakes), dtype=bool)
+        level_l, level_r = np.empty_like(w_l), np.empty_like(w_r)
+        groups: dict[type[BrakeModel], list[int]] = {}
+        for j, kind in enumerate(kinds):
+            groups.setdefault(kind, []).append(j)
+        for kind, members in groups.items():
+            g = np.array(members)
+            group = [brakes[j] for j in members]
+            feasible[g], level_l[g], level_r[g] = _brake_batch(
+                kind, group, w_l[g], w_r[g], tau_h_l[g], tau_h_r[g], request[g],
+                const[_GAMMA, g], resolution[g],
+            )  # fmt: skip
+    moving = np.abs(v) >= r * resolution
+    stop = (const[_STOP] != 0.0) & (t >= hold_until) & (t >= release_until) & ~feasible & moving
+    if stop.any():
+        hold_until = np.where(stop, t + const[_HOLD], hold_until)
+        release_until = np.where(stop, hold_until + const[_RELEASE], release_until)
+    hold = t < hold_until
+    out = {
+        "level_left": np.where(hold, 1.0, level_l),
+        "level_right": np.where(hold, 1.0, level_r),
+        "hold": hold,
+        "l": law.l,
+        "theta_tilde": law.theta_tilde,
+        "V": V,
+        "V_d": law.V_d,
+        "u_n": law.u_n,
+        "brake_difference": difference,
+        "f": f,
+        "feasible": feasible,
+    }
+    new = np.array(
+        (t + dt, s + law.s_dot * dt, v, v_dot, hold_until, release_until, thrust,
+         np.ones_like(t)),
+    )  # fmt: skip
+    return out, new
+
+
+def _brake_batch(
+    kind: type[BrakeModel],
+    brakes: Sequence[BrakeModel],
+    w_l: np.ndarray,
+    w_r: np.ndarray,
+    tau_h_l: np.ndarray,
+    tau_h_r: np.ndarray,
+    request: np.ndarray,
+    gamma: np.ndarray,
+    resolution: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The brake part of :func:`guidance_step` for brakes of one batch kind: (feasible,
+    level_left, level_right) before the hold."""
+    w_l, w_r = kind.acting_speeds_batch(brakes, w_l, w_r, tau_h_l, tau_h_r, resolution)
+    tau_l, tau_r, feasible = kind.allocate_batch(brakes, w_l, w_r, request, gamma, resolution)
+    level_l, level_r = kind.levels_batch(brakes, tau_l, tau_r, w_l, w_r, resolution)
+    return feasible, level_l, level_r

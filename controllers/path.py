@@ -35,7 +35,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-from friwalk_mj.controllers.angles import wrap_angle
+import numpy as np
+
+from friwalk_mj.controllers.angles import wrap_angle, wrap_angles_exact
 from friwalk_mj.controllers.validation import InvalidParameter
 
 Point = tuple[float, float]
@@ -568,3 +570,20 @@ class Path:
 
     def __repr__(self) -> str:
         return f"Path(length={self._length:.6g} m, pieces={len(self._pieces)})"
+
+
+def frenet_batch(
+    paths: Sequence[Path], x: np.ndarray, y: np.ndarray, theta: np.ndarray, s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`Path.frenet` and :meth:`Path.curvature` of N poses, each on its own path at its
+    own target s: (p, l, theta_tilde, c), (N,) arrays equal to the scalar forms to the bit.
+
+    The target point, heading and curvature are each path's own (per walker); the rotation and
+    the wrap are the scalar operations on arrays (cos and sin of numpy equal math's here, and
+    :func:`~friwalk_mj.controllers.angles.wrap_angles_exact` the scalar wrap).
+    """
+    at = [path._at(sk) for path, sk in zip(paths, s.tolist(), strict=True)]
+    px, py, h, c = np.array(at, dtype=float).reshape(len(at), 4).T
+    ch, sh = np.cos(h), np.sin(h)
+    dx, dy = x - px, y - py
+    return ch * dx + sh * dy, -sh * dx + ch * dy, wrap_angles_exact(theta - h), c

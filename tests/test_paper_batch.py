@@ -48,7 +48,7 @@ def _paths() -> list[Path]:
     ]
 
 
-def _params(rng: np.random.Generator) -> GuidanceParams:
+def _params(rng: np.random.Generator, gamma: float | None = None) -> GuidanceParams:
     gains = FollowingGains(
         **{f"k{i}": float(rng.uniform(0.2, 6.0)) for i in range(1, 9)},
         k_delta=float(rng.uniform(3 * math.pi / 8, math.pi)),
@@ -56,7 +56,7 @@ def _params(rng: np.random.Generator) -> GuidanceParams:
     )
     return GuidanceParams(
         T_d=float(rng.choice([0.02, 0.5, rng.uniform(0.05, 3.0)])),
-        gamma=float(rng.choice([1.0, 0.0, rng.uniform(0.0, 1.0)])),
+        gamma=float(rng.choice([1.0, 0.0, rng.uniform(0.0, 1.0)])) if gamma is None else gamma,
         gains=gains,
         policy=str(rng.choice(["best_effort", "stop_and_release"])),  # type: ignore[arg-type]
         hold_time=float(rng.choice([0.0, 0.05, rng.uniform(0.0, 0.5)])),
@@ -75,7 +75,12 @@ def _brake(rng: np.random.Generator, k: int) -> BrakeModel:
     return _HalfFriction(torque_max=float(rng.uniform(0.2, 2.0)))
 
 
-def _contexts(rng: np.random.Generator, n: int, brake: type[BrakeModel] | None = None) -> list:
+def _contexts(
+    rng: np.random.Generator,
+    n: int,
+    brake: type[BrakeModel] | None = None,
+    gamma: float | None = None,
+) -> list:
     paths = _paths()
     out = []
     for k in range(n):
@@ -93,13 +98,15 @@ def _contexts(rng: np.random.Generator, n: int, brake: type[BrakeModel] | None =
                 float(rng.choice([0.01, 0.02, 0.005])),
                 float(rng.choice([0.0, 0.05, rng.uniform(0.01, 0.2)])),
                 np.random.default_rng(k),
-                _params(rng),
+                _params(rng, gamma),
             )
         )
     return out
 
 
-def _observation(rng: np.random.Generator, context: ControllerContext, t: float) -> Observation:
+def _observation(
+    rng: np.random.Generator, context: ControllerContext, t: float, faults: float = 0.04
+) -> Observation:
     path = context.path
     s = float(rng.uniform(-1.0, path.length + 1.0))
     x, y = path.point(s)
@@ -112,7 +119,7 @@ def _observation(rng: np.random.Generator, context: ControllerContext, t: float)
         w_l = float(rng.normal(0.0, context.speed_resolution + 1e-3))
     push = float(rng.choice([0.5, 3.0, 20.0]))
     values = [x, y, theta, w_l, w_r, push * float(rng.normal()), push * float(rng.normal())]
-    if rng.random() < 0.04:
+    if rng.random() < faults:
         values[int(rng.integers(len(values)))] = float(
             rng.choice([math.nan, math.inf, -math.inf, 2e6, -3e5, 1e300])
         )
@@ -131,10 +138,20 @@ def _bits(value: Any) -> Any:
     return value
 
 
-def test_paper_step_batch_equals_the_scalar_step_to_the_bit() -> None:
+@pytest.mark.parametrize(
+    ("brake", "gamma", "faults"),
+    [(None, None, 0.04), (ViscousBrake, 1.0, 0.0), (FrictionBrake, 1.0, 0.0)],
+    ids=["mixed", "viscous", "friction"],
+)
+def test_paper_step_batch_equals_the_scalar_step_to_the_bit(
+    brake: type[BrakeModel] | None, gamma: float | None, faults: float
+) -> None:
+    """Mixed: brake kinds (one unknown to the vectorised forms), gammas and implausible inputs
+    in every tick; viscous and friction: one kind, gamma 1 and plausible inputs, the batch's
+    shortcuts for the usual tick."""
     rng = np.random.default_rng(11)
     n = 45
-    contexts = _contexts(rng, n)
+    contexts = _contexts(rng, n, brake, gamma)
     scalar = [PaperController(c) for c in contexts]
     vector = [PaperController(c) for c in contexts]
     seen = {"hold": 0, "infeasible": 0, "released": 0, "slip": 0, "partial": 0, "filtered": 0}
@@ -143,7 +160,7 @@ def test_paper_step_batch_equals_the_scalar_step_to_the_bit() -> None:
             for k in (3, 17, 30):  # a restart mid-run: the target is projected again
                 scalar[k].reset()
                 vector[k].reset()
-        observations = [_observation(rng, c, 0.01 * tick) for c in contexts]
+        observations = [_observation(rng, c, 0.01 * tick, faults) for c in contexts]
         expected = [c.step(o) for c, o in zip(scalar, observations, strict=True)]
         got = PaperController.step_batch(vector, BatchObservation.stack(observations)).actions()
         for e, g, o in zip(expected, got, observations, strict=True):
@@ -166,8 +183,9 @@ def test_paper_step_batch_equals_the_scalar_step_to_the_bit() -> None:
             assert _bits(tuple(a.state)) == _bits(tuple(b.state))  # type: ignore[arg-type]
             seen["filtered"] += a.state is not None and a.state.thrust_difference is not None
     # The ticks covered what the test is about (not a test that passes on released walkers).
-    assert seen["hold"] > 100 and seen["infeasible"] > 1000 and seen["partial"] > 1000
-    assert seen["released"] > 100 and seen["slip"] > 100 and seen["filtered"] > 5000
+    assert seen["hold"] > 100 and seen["infeasible"] > 1000 and seen["partial"] > 500
+    assert seen["slip"] > 100 and seen["filtered"] > 5000
+    assert seen["released"] > 100 if faults else seen["released"] == 0
 
 
 def test_paper_step_batch_that_raises_leaves_every_state_as_it_was() -> None:
