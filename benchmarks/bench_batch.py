@@ -16,6 +16,10 @@
   at N = 32, as it is (state, xmat and sensordata from bound arrays) and with every walker's
   whole ``MjData`` brought back (what reading the contacts for the rear loads cost), side by side.
 - Memory per walker: resident memory added by N = 32 assembled loops and their batch, per walker.
+- Paper controller per walker-tick at N = 8, 32, 128: N paper-cooperative controllers stepped
+  one by one (``step``) against the vectorised ``step_batch`` with what the engine pays around
+  it (``BatchObservation.stack`` and ``BatchAction.actions``), on the same observations of
+  walkers moving along the path near it, side by side on twin controllers.
 
 ``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
 at N = 32 (what remains between it and bare physics).
@@ -24,6 +28,7 @@ at N = 32 (what remains between it and bare physics).
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tempfile
 import time
@@ -141,6 +146,66 @@ def physics_glue(n: int, ticks: int, whole_data: bool) -> float:
     return (wall - inside[0]) / (n * ticks) * 1e6
 
 
+PAPER_SIZES = (8, 32, 128)
+
+
+def _paper_observations(paths: list[Any], ticks: int, seed: int = 0) -> list[list[Any]]:
+    """Per tick, N observations of walkers at about 0.6 m/s near their paths (a few cm and
+    degrees off, wheel speeds and torques with noise of an estimate's size)."""
+    import numpy as np
+
+    from friwalk_mj.controllers.interface import Observation
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for tick in range(ticks):
+        t = 0.01 * tick
+        row = []
+        for path in paths:
+            s = min(0.5 + 0.6 * t, path.length)
+            x, y = path.point(s)
+            l, dh = rng.normal(0.0, (0.05, 0.05))
+            h = path.heading(s)
+            x, y = x - l * math.sin(h), y + l * math.cos(h)
+            w_l, w_r = rng.normal(6.0, 0.5, 2)
+            tau_l, tau_r = rng.normal(0.5, 0.2, 2)
+            row.append(Observation(t, x, y, h + dh, w_l, w_r, tau_l, tau_r, 0.6, 0.0, s, l, dh,
+                                   path.curvature(s), path.length))  # fmt: skip
+        out.append(row)
+    return out
+
+
+def paper_controller(n: int, ticks: int) -> tuple[float, float]:
+    """(scalar, vectorised) paper controller per walker-tick [us] for ``n`` paper-cooperative
+    controllers over ``ticks`` ticks; the vectorised figure includes ``BatchObservation.stack``
+    and ``BatchAction.actions``."""
+    import copy
+
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.controllers.guidance import PaperController
+    from friwalk_mj.controllers.interface import BatchObservation
+
+    loops = [make_loop(s) for s in _scenarios(n, ticks)]
+    scalar = [
+        c for c in (loop.onboard.controller for loop in loops) if isinstance(c, PaperController)
+    ]
+    if len(scalar) != n:
+        raise RuntimeError("the paper controller benchmark needs paper controllers")
+    vector = [copy.deepcopy(c) for c in scalar]
+    observations = _paper_observations([loop.path for loop in loops], ticks)
+    with gc_paused():
+        start = time.perf_counter()
+        for row in observations:
+            for c, o in zip(scalar, row, strict=True):
+                c.step(o)
+        alone = time.perf_counter() - start
+        start = time.perf_counter()
+        for row in observations:
+            PaperController.step_batch(vector, BatchObservation.stack(row)).actions()
+        batched = time.perf_counter() - start
+    return alone / (n * ticks) * 1e6, batched / (n * ticks) * 1e6
+
+
 def _rss_mb() -> float:
     with open("/proc/self/statm") as handle:
         return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
@@ -224,6 +289,12 @@ def run(quick: bool = False) -> list[Result]:
     results.append(
         report("batch.glue_us", glue_bound, "us", f"whole MjData back: {glue_whole:.1f} us")
     )
+    for n in PAPER_SIZES:
+        alone, batched = paper_controller(n, max(20, (400 if quick else 6400) // n))
+        print(f"paper controller per walker-tick at N = {n}: step {alone:.1f} us, step_batch "
+              f"{batched:.1f} us ({alone / batched:.1f}x)", flush=True)  # fmt: skip
+        note = f"scalar step {alone:.1f} us; with stack and actions"
+        results.append(report(f"batch.paper_controller_us.n{n}", batched, "us", note))
     per_walker = memory_per_walker(8 if quick else 32)
     print(f"memory per walker: {per_walker:.1f} MB", flush=True)
     note = f"RSS, {8 if quick else 32} walkers more, fresh processes"
