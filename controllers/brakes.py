@@ -145,18 +145,15 @@ class BrakeModel(ABC):
         speed_resolution: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`acting_speeds` of N brakes of this class on (N,) arrays (default: one by one)."""
-        rows = [
-            b.acting_speeds(*args)
-            for b, *args in zip(
-                brakes,
-                wheel_speed_left.tolist(),
-                wheel_speed_right.tolist(),
-                tau_h_left.tolist(),
-                tau_h_right.tolist(),
-                speed_resolution.tolist(),
-                strict=True,
-            )
-        ]
+        rows = _brake_by_brake(
+            brakes,
+            "acting_speeds",
+            wheel_speed_left,
+            wheel_speed_right,
+            tau_h_left,
+            tau_h_right,
+            speed_resolution,
+        )
         return _columns(rows, 2)  # type: ignore[return-value]
 
     @classmethod
@@ -171,18 +168,15 @@ class BrakeModel(ABC):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`allocate` of N brakes of this class on (N,) arrays: (tau_left, tau_right,
         feasible) (default: one by one)."""
-        rows = [
-            b.allocate(*args)
-            for b, *args in zip(
-                brakes,
-                wheel_speed_left.tolist(),
-                wheel_speed_right.tolist(),
-                torque_difference.tolist(),
-                gamma.tolist(),
-                speed_resolution.tolist(),
-                strict=True,
-            )
-        ]
+        rows = _brake_by_brake(
+            brakes,
+            "allocate",
+            wheel_speed_left,
+            wheel_speed_right,
+            torque_difference,
+            gamma,
+            speed_resolution,
+        )
         tau_l, tau_r, feasible = _columns(rows, 3)
         return tau_l, tau_r, feasible != 0.0
 
@@ -197,18 +191,15 @@ class BrakeModel(ABC):
         speed_resolution: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`levels` of N brakes of this class on (N,) arrays (default: one by one)."""
-        rows = [
-            b.levels(*args)
-            for b, *args in zip(
-                brakes,
-                tau_left.tolist(),
-                tau_right.tolist(),
-                wheel_speed_left.tolist(),
-                wheel_speed_right.tolist(),
-                speed_resolution.tolist(),
-                strict=True,
-            )
-        ]
+        rows = _brake_by_brake(
+            brakes,
+            "levels",
+            tau_left,
+            tau_right,
+            wheel_speed_left,
+            wheel_speed_right,
+            speed_resolution,
+        )
         return _columns(rows, 2)  # type: ignore[return-value]
 
 
@@ -218,6 +209,14 @@ def batch_kind(brake: BrakeModel) -> type[BrakeModel]:
     methods, which a subclass may have changed)."""
     kind = type(brake)
     return kind if "allocate_batch" in vars(kind) else BrakeModel
+
+
+def _brake_by_brake(
+    brakes: Sequence[BrakeModel], method: str, *columns: np.ndarray
+) -> list[tuple[float, ...]]:
+    """Each brake's scalar ``method`` on its elements of the (N,) ``columns``."""
+    rows = zip(brakes, *(column.tolist() for column in columns), strict=True)
+    return [getattr(b, method)(*args) for b, *args in rows]
 
 
 def _field(brakes: Sequence[BrakeModel], name: str) -> np.ndarray:
