@@ -26,18 +26,28 @@ Infeasibility policies:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
 
-from friwalk_mj.controllers.allocation import rocb_factor
-from friwalk_mj.controllers.brakes import BrakeModel
+import numpy as np
+
+from friwalk_mj.controllers.allocation import rocb_factor, rocb_factor_batch
+from friwalk_mj.controllers.brakes import BrakeModel, batch_kind
 from friwalk_mj.controllers.following import (
     FollowingGains,
     FollowingInputs,
     FollowingOutput,
     follow,
+    follow_batch,
 )
-from friwalk_mj.controllers.interface import BrakeAction, ControllerContext, Observation
+from friwalk_mj.controllers.interface import (
+    BatchAction,
+    BatchObservation,
+    BrakeAction,
+    ControllerContext,
+    Observation,
+)
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.validation import InvalidParameter, one_of, positive, within
 from friwalk_mj.controllers.walker import WalkerParams, body_velocity
@@ -159,6 +169,17 @@ class GuidanceOutput(NamedTuple):
     feasible: bool
     V: float
     law: FollowingOutput
+
+
+def _state_row(state: GuidanceState) -> tuple[float, ...]:
+    """The state as step_batch gathers it: its fields, a NaN thrust difference for None, and
+    1.0 when there is one."""
+    thrust = state.thrust_difference
+    return (
+        *state[:6],
+        math.nan if thrust is None else thrust,
+        0.0 if thrust is None else 1.0,
+    )
 
 
 def initial_state(path: Path, x: float, y: float) -> GuidanceState:
@@ -296,6 +317,14 @@ class PaperController:
             context.walker, context.path, context.brake, context.dt, context.speed_resolution
         )
         self.state: GuidanceState | None = None
+        p, w = self.params, context.walker
+        # The constants in the order step_batch takes them (params and walker are frozen; the
+        # row names are _constants' below).
+        self._constants = (
+            *p.gains.as_tuple(), p.T_d, p.gamma, float(p.policy == "stop_and_release"),
+            p.hold_time, p.release_time, p.v_dot_time_constant, p.thrust_time_constant,
+            w.r, w.d, w.b_w, w.a_f, w.a_n, context.dt, context.speed_resolution,
+        )  # fmt: skip
 
     def reset(self) -> None:
         self.state = None
@@ -327,3 +356,196 @@ class PaperController:
                 "infeasible": 0.0 if out.feasible else 1.0,
             },
         )
+
+    @classmethod
+    def step_batch(
+        cls, controllers: Sequence[PaperController], obs: BatchObservation
+    ) -> BatchAction:
+        """:meth:`step` for N controllers at once (``controllers.interface.BatchController``).
+
+        :func:`guidance_step` on (N,) arrays, each walker with its own parameters, walker, path
+        and brake: the Frenet errors per walker on its own path, the brake models by class
+        (``BrakeModel.*_batch``), every equation the scalar one's operations in the same order
+        (``follow_batch``, ``allocate_boxes_batch``), so each walker's action and state equal
+        :meth:`step`'s to the bit. Implausible inputs release their walkers as in
+        :func:`_released`; the states are written back only once everything is computed.
+        """
+        n = len(controllers)
+        previous = [
+            c.state if c.state is not None else initial_state(c.context.path, x, y)
+            for c, x, y in zip(controllers, obs.x.tolist(), obs.y.tolist(), strict=True)
+        ]
+        const = _constants(controllers)
+        state = np.array([_state_row(st) for st in previous], dtype=float).reshape(n, 8).T
+        tau_h_l = obs.tau_h_left + obs.tau_g_left
+        tau_h_r = obs.tau_h_right + obs.tau_g_right
+        p_, w_, q_ = _POSITION_BOUND, _SPEED_BOUND, _TORQUE_BOUND
+        with np.errstate(invalid="ignore"):
+            plausible = (
+                (np.abs(obs.x) <= p_) & (np.abs(obs.y) <= p_) & (np.abs(obs.theta) <= p_)
+                & (np.abs(obs.wheel_speed_left) <= w_) & (np.abs(obs.wheel_speed_right) <= w_)
+                & (np.abs(tau_h_l) <= q_) & (np.abs(tau_h_r) <= q_)
+            )  # fmt: skip
+        columns = (obs.x, obs.y, obs.theta, obs.wheel_speed_left, obs.wheel_speed_right)
+        if plausible.all():  # the usual tick: no copies
+            out, new = _guidance_batch(controllers, const, state, (*columns, tau_h_l, tau_h_r))
+        else:
+            # Implausible walkers: _released's output, the state unchanged but for the clock.
+            k = np.flatnonzero(plausible)
+            inside = [controllers[i] for i in k.tolist()]
+            nan = np.full(n, math.nan)
+            out = {name: nan for name in _OUTPUTS}
+            out["level_left"], out["level_right"] = np.zeros(n), np.zeros(n)
+            out["hold"], out["feasible"] = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+            new = state.copy()
+            if inside:
+                sub, new_sub = _guidance_batch(
+                    inside,
+                    const[:, k],
+                    state[:, k],
+                    tuple(column[k] for column in (*columns, tau_h_l, tau_h_r)),
+                )
+                for name, values in sub.items():
+                    out[name] = out[name].copy()
+                    out[name][k] = values
+                new[:, k] = new_sub
+            new[0] = state[0] + const[_DT]
+        rows = zip(*new.tolist(), strict=True)
+        for c, (tt, ss, vp, vd, hu, ru, th, has) in zip(controllers, rows, strict=True):
+            c.state = GuidanceState(tt, ss, vp, vd, hu, ru, th if has else None)
+        released = obs.slip
+        return BatchAction(
+            np.where(released, 0.0, out["level_left"]),
+            np.where(released, 0.0, out["level_right"]),
+            out["hold"] & ~released,
+            {
+                "target_s": state[1],
+                "target_l": out["l"],
+                "target_theta_tilde": out["theta_tilde"],
+                "V_target": out["V"],
+                "V_d": out["V_d"],
+                "u_n_d": out["u_n"],
+                "brake_difference": out["brake_difference"],
+                "f": out["f"],
+                "infeasible": np.where(out["feasible"], 0.0, 1.0),
+            },
+        )
+
+
+# The rows of PaperController._constants (and of _constants' array) by name.
+_N_CONSTANTS = 24
+_T_D, _GAMMA, _STOP, _HOLD, _RELEASE, _V_DOT_TC, _THRUST_TC = range(10, 17)
+_R, _D, _B_W, _A_F, _A_N, _DT, _RESOLUTION = range(17, 24)
+_OUTPUTS = ("level_left", "level_right", "hold", "l", "theta_tilde", "V", "V_d", "u_n",
+            "brake_difference", "f", "feasible")  # fmt: skip
+# The last controllers step_batch saw and their constants: the engine calls it with the same
+# walkers tick after tick, and the constants never change (params and walker are frozen).
+_constants_cache: list[tuple[Sequence[PaperController], np.ndarray]] = []
+
+
+def _constants(controllers: Sequence[PaperController]) -> np.ndarray:
+    """The controllers' constants as a (24, N) array, row by row in ``_constants``' order."""
+    if _constants_cache:
+        seen, const = _constants_cache[0]
+        if len(seen) == len(controllers) and all(
+            a is b for a, b in zip(seen, controllers, strict=True)
+        ):
+            return const
+    rows = [c._constants for c in controllers]
+    const = np.array(rows, dtype=float).reshape(len(rows), _N_CONSTANTS).T.copy()
+    const.setflags(write=False)
+    _constants_cache[:] = [(tuple(controllers), const)]
+    return const
+
+
+def _guidance_batch(
+    controllers: Sequence[PaperController],
+    const: np.ndarray,
+    state: np.ndarray,
+    inputs: tuple[np.ndarray, ...],
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """:func:`guidance_step` for N walkers with plausible inputs: (outputs by ``_OUTPUTS``
+    name, the next state as an (8, N) array of ``_state_row`` rows)."""
+    x, y, theta, w_l, w_r, tau_h_l, tau_h_r = inputs
+    t, s, v_prev, v_dot_prev, hold_until, release_until, thrust_prev, has_thrust = state
+    dt, r, resolution = const[_DT], const[_R], const[_RESOLUTION]
+    v = r * (w_r + w_l) / 2.0
+    omega = r * (w_r - w_l) / const[_D]
+    alpha = dt / (const[_V_DOT_TC] + dt)
+    v_dot = v_dot_prev + alpha * ((v - v_prev) / dt - v_dot_prev)
+    law = follow_batch(
+        [c.context.path for c in controllers],
+        s, x, y, theta, v, omega, v_dot, const[:10], const[_A_F], const[_A_N],
+    )  # fmt: skip
+    thrust = tau_h_r - tau_h_l
+    thrust_tc = const[_THRUST_TC]
+    filtered = (thrust_tc > 0.0) & (has_thrust != 0.0)
+    if filtered.any():
+        beta = dt / (thrust_tc + dt)
+        thrust = np.where(filtered, thrust_prev + beta * (thrust - thrust_prev), thrust)
+    difference = law.u_n - thrust + const[_B_W] * (w_r - w_l)
+    V = 0.5 * (law.l * law.l + law.theta_tilde * law.theta_tilde)
+    f = rocb_factor_batch(law.l, law.theta_tilde, const[_T_D])
+    request = f * difference
+    brakes = [c.context.brake for c in controllers]
+    kinds = [batch_kind(brake) for brake in brakes]
+    if all(kind is kinds[0] for kind in kinds):
+        feasible, level_l, level_r = _brake_batch(
+            kinds[0], brakes, w_l, w_r, tau_h_l, tau_h_r, request, const[_GAMMA], resolution
+        )
+    else:
+        feasible = np.empty(len(brakes), dtype=bool)
+        level_l, level_r = np.empty_like(w_l), np.empty_like(w_r)
+        groups: dict[type[BrakeModel], list[int]] = {}
+        for j, kind in enumerate(kinds):
+            groups.setdefault(kind, []).append(j)
+        for kind, members in groups.items():
+            g = np.array(members)
+            group = [brakes[j] for j in members]
+            feasible[g], level_l[g], level_r[g] = _brake_batch(
+                kind, group, w_l[g], w_r[g], tau_h_l[g], tau_h_r[g], request[g],
+                const[_GAMMA, g], resolution[g],
+            )  # fmt: skip
+    moving = np.abs(v) >= r * resolution
+    stop = (const[_STOP] != 0.0) & (t >= hold_until) & (t >= release_until) & ~feasible & moving
+    if stop.any():
+        hold_until = np.where(stop, t + const[_HOLD], hold_until)
+        release_until = np.where(stop, hold_until + const[_RELEASE], release_until)
+    hold = t < hold_until
+    out = {
+        "level_left": np.where(hold, 1.0, level_l),
+        "level_right": np.where(hold, 1.0, level_r),
+        "hold": hold,
+        "l": law.l,
+        "theta_tilde": law.theta_tilde,
+        "V": V,
+        "V_d": law.V_d,
+        "u_n": law.u_n,
+        "brake_difference": difference,
+        "f": f,
+        "feasible": feasible,
+    }
+    new = np.array(
+        (t + dt, s + law.s_dot * dt, v, v_dot, hold_until, release_until, thrust,
+         np.ones_like(t)),
+    )  # fmt: skip
+    return out, new
+
+
+def _brake_batch(
+    kind: type[BrakeModel],
+    brakes: Sequence[BrakeModel],
+    w_l: np.ndarray,
+    w_r: np.ndarray,
+    tau_h_l: np.ndarray,
+    tau_h_r: np.ndarray,
+    request: np.ndarray,
+    gamma: np.ndarray,
+    resolution: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The brake part of :func:`guidance_step` for brakes of one batch kind: (feasible,
+    level_left, level_right) before the hold."""
+    w_l, w_r = kind.acting_speeds_batch(brakes, w_l, w_r, tau_h_l, tau_h_r, resolution)
+    tau_l, tau_r, feasible = kind.allocate_batch(brakes, w_l, w_r, request, gamma, resolution)
+    level_l, level_r = kind.levels_batch(brakes, tau_l, tau_r, w_l, w_r, resolution)
+    return feasible, level_l, level_r
