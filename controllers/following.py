@@ -29,6 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from friwalk_mj.controllers import exact
 from friwalk_mj.controllers.path import Path, frenet_batch
 from friwalk_mj.controllers.validation import InvalidParameter, in_range, number, positive
 from friwalk_mj.controllers.walker import WalkerParams
@@ -246,7 +247,7 @@ def follow_batch(
     p, l, th, c = frenet_batch(paths, x, y, theta, s)
     with np.errstate(all="ignore"):
         u_f = -k5 * (v - v_d) / a_f
-        cos_th, sin_th = np.cos(th), np.sin(th)
+        cos_th, sin_th = exact.cos(th), exact.sin(th)
         s_dot = v * cos_th + k2 * p
         p_dot = -s_dot * (1.0 - c * l) + v * cos_th
         l_dot = -c * s_dot * p + v * sin_th
@@ -254,7 +255,7 @@ def follow_batch(
 
         xv = l * v
         xv_dot = l_dot * v + l * v_dot
-        tanh_x = np.array([math.tanh(e) for e in xv.tolist()], dtype=float)
+        tanh_x = exact.tanh(xv)
         sech2 = 1.0 - tanh_x * tanh_x
         delta = -k_delta * tanh_x
         delta_dot = -k_delta * sech2 * xv_dot
@@ -262,10 +263,11 @@ def follow_batch(
         err = th - delta
         half_sum, half_diff = 0.5 * (th + delta), 0.5 * err
         sinc_h = _sinc_batch(half_diff)
-        S = np.cos(half_sum) * sinc_h
-        S_dot = -np.sin(half_sum) * 0.5 * (th_dot + delta_dot) * sinc_h + np.cos(
-            half_sum
-        ) * _sinc_prime_batch(half_diff) * 0.5 * (th_dot - delta_dot)
+        cos_h, sin_h = exact.cos(half_sum), exact.sin(half_sum)
+        S = cos_h * sinc_h
+        S_dot = -sin_h * 0.5 * (th_dot + delta_dot) * sinc_h + cos_h * _sinc_prime_batch(
+            half_diff
+        ) * 0.5 * (th_dot - delta_dot)
 
         k61 = k6 / k1
         omega_d = c * s_dot + delta_dot - k61 * xv * S - k3 * err
@@ -290,15 +292,14 @@ def follow_batch(
 
 def _sinc_batch(x: np.ndarray) -> np.ndarray:
     """:func:`_sinc` for N arguments."""
-    return np.where(np.abs(x) < 1e-4, 1.0 - x * x / 6.0, np.sin(x) / x)
+    return np.where(np.abs(x) < 1e-4, 1.0 - x * x / 6.0, exact.sin(x) / x)
 
 
 def _sinc_prime_batch(x: np.ndarray) -> np.ndarray:
     """:func:`_sinc_prime` for N arguments (the cube is Python's, where numpy's differs)."""
     small = np.abs(x) < 1e-3
-    out = (x * np.cos(x) - np.sin(x)) / (x * x)
+    out = (x * exact.cos(x) - exact.sin(x)) / (x * x)
     if small.any():
         xs = x[small]
-        cube = np.array([e**3 for e in xs.tolist()], dtype=float)
-        out[small] = -xs / 3.0 + cube / 30.0
+        out[small] = -xs / 3.0 + exact.cube(xs) / 30.0
     return out

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, NamedTuple
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 
@@ -305,7 +305,16 @@ class PaperController:
     ``V_target``), the law's Lyapunov function ``V_d`` and torque difference ``u_n_d`` [N m], the
     required brake difference before ROCB ``brake_difference`` [N m], the ROCB factor ``f`` and
     ``infeasible`` (1 when best effort was needed).
+
+    :meth:`step_batch` is the vectorised form (docs/method.md, section 13); the batched engine
+    calls it for groups of at least :attr:`batch_from` walkers.
     """
+
+    batch_from: ClassVar[int] = 64
+    """The vectorised form costs a fixed ~0.2 ms per call (some 200 array operations) plus
+    ~11 us per walker, the scalar step ~14.5 us per walker (inside the batched loop, where the
+    physics between calls leaves the caches cold: 17-19 us per walker at 32 walkers, 12-14 at
+    128, against 13-16 scalar): it pays from F / (14.5 - 11) ~ 60 walkers."""
 
     def __init__(self, context: ControllerContext) -> None:
         if not isinstance(context.params, GuidanceParams):

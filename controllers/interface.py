@@ -13,7 +13,10 @@ A controller class may also offer the vectorised form, a classmethod
 ``step_batch(controllers, obs: BatchObservation) -> BatchAction`` (:class:`BatchController`):
 one call for many walkers' controllers of that class, each field of the observation and of the
 action an (N,) array. The batched engine (``friwalk_mj.batch``) calls it for all the walkers
-whose controllers have it; every other controller runs its scalar ``step`` per walker. The
+whose controllers have it, when they are at least the class's ``batch_from`` (an int, default
+1: the fewest walkers for which the vectorised form is faster than their scalar steps, a figure
+the class states from measurement; fewer run their scalar steps, with the same results); every
+other controller runs its scalar ``step`` per walker. The
 vectorised form must give, walker by walker, what ``step`` gives (tested for each built-in to
 1e-9), update each controller's state as ``step`` would, and leave every state as it was when
 it raises (the engine then runs the walkers' ``step`` one by one to find whose it was).
@@ -46,6 +49,7 @@ __all__ = [
     "Observation",
     "Released",
     "as_action",
+    "batch_from",
     "batch_step",
 ]
 
@@ -186,7 +190,8 @@ class BatchAction(NamedTuple):
 
 
 class BatchController(Protocol):
-    """A controller class with the vectorised form of ``step`` (module docstring)."""
+    """A controller class with the vectorised form of ``step`` (module docstring); it may
+    also set ``batch_from``, the fewest walkers worth one ``step_batch`` call (default 1)."""
 
     @classmethod
     def step_batch(
@@ -200,6 +205,17 @@ def batch_step(
     """The vectorised ``step_batch`` of the controller's class, or None (scalar only)."""
     step = getattr(type(controller), "step_batch", None)
     return step if callable(step) else None
+
+
+def batch_from(controller: object) -> int:
+    """The fewest walkers for which the engine calls the class's ``step_batch`` (module
+    docstring): its ``batch_from``, default 1."""
+    value = getattr(type(controller), "batch_from", 1)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ControllerError(
+            f"{type(controller).__name__}.batch_from must be an integer >= 1, got {value!r}"
+        )
+    return value
 
 
 class ControllerError(RuntimeError):

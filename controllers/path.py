@@ -37,6 +37,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from friwalk_mj.controllers import exact
 from friwalk_mj.controllers.angles import wrap_angle, wrap_angles_exact
 from friwalk_mj.controllers.validation import InvalidParameter
 
@@ -579,11 +580,11 @@ def frenet_batch(
     own target s: (p, l, theta_tilde, c), (N,) arrays equal to the scalar forms to the bit.
 
     The target point, heading and curvature are each path's own (per walker); the rotation and
-    the wrap are the scalar operations on arrays (cos and sin of numpy equal math's here, and
+    the wrap are the scalar operations on arrays (cos and sin from :mod:`~friwalk_mj.controllers.exact`,
     :func:`~friwalk_mj.controllers.angles.wrap_angles_exact` the scalar wrap).
     """
     at = [path._at(sk) for path, sk in zip(paths, s.tolist(), strict=True)]
     px, py, h, c = np.array(at, dtype=float).reshape(len(at), 4).T
-    ch, sh = np.cos(h), np.sin(h)
+    ch, sh = exact.cos(h), exact.sin(h)
     dx, dy = x - px, y - py
     return ch * dx + sh * dy, -sh * dx + ch * dy, wrap_angles_exact(theta - h), c

@@ -20,6 +20,7 @@ from friwalk_mj.controllers.interface import (
     ControllerError,
     Observation,
     as_action,
+    batch_from,
 )
 from friwalk_mj.controllers.monitor import (
     Health,
@@ -97,6 +98,7 @@ class Onboard:
         self._estimator = estimator
         self._monitor_params = monitor
         self._controller = controller
+        batch_from(controller)  # a bad batch_from fails the run here, not a batch's tick
         self._monitor = initial_monitor_state()
         self._last_estimate = Estimate(0.0, 0.0, 0.0, 0.0)
         self._restart = False

@@ -390,3 +390,57 @@ def test_a_vectorised_controller_that_raises_falls_back_to_per_walker_steps(
     runs = [dataclasses.replace(base, controller="bangbang", seed=k) for k in range(3)]
     assert_agree(runs)
     assert calls[0] > 50
+
+
+def _counting_step_batch(monkeypatch: pytest.MonkeyPatch, cls: Any) -> list[int]:
+    """Count the walkers each call of ``cls.step_batch`` gets (the form itself unchanged)."""
+    sizes: list[int] = []
+    original = cls.step_batch.__func__
+
+    def counted(klass: Any, controllers: Any, obs: Any) -> Any:
+        sizes.append(len(controllers))
+        return original(klass, controllers, obs)
+
+    monkeypatch.setattr(cls, "step_batch", classmethod(counted))
+    return sizes
+
+
+def test_the_vectorised_paper_controller_in_the_loop_gives_the_scalar_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With its threshold lowered to 1, every registered scenario and randomised walkers on the
+    paper controller go through PaperController.step_batch in the loop: the runs are the scalar
+    runs to the bit."""
+    from friwalk_mj.controllers.guidance import PaperController
+
+    monkeypatch.setattr(PaperController, "batch_from", 1)
+    sizes = _counting_step_batch(monkeypatch, PaperController)
+    runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
+    runs += [dataclasses.replace(r, controller="paper") for r in random_runs(5, 6, 2.0)]
+    assert_agree(runs)
+    assert len(sizes) > 100 and max(sizes) >= 15
+
+
+@pytest.mark.parametrize(("walkers", "vectorised"), [(3, False), (4, True)])
+def test_a_class_vectorised_form_runs_from_its_batch_from_walkers(
+    monkeypatch: pytest.MonkeyPatch, walkers: int, vectorised: bool
+) -> None:
+    """Fewer walkers of a class than its batch_from run their scalar steps; as many go in one
+    step_batch call; the runs are the scalar runs either way."""
+    from friwalk_mj.controllers.guidance import PaperController
+
+    monkeypatch.setattr(PaperController, "batch_from", 4)
+    sizes = _counting_step_batch(monkeypatch, PaperController)
+    base = dataclasses.replace(_short(scenarios.get("s-curve"), 1.0), plant="unicycle")
+    assert_agree([dataclasses.replace(base, seed=k) for k in range(walkers)])
+    assert (set(sizes) == {walkers}) if vectorised else sizes == []
+
+
+def test_a_bad_batch_from_fails_the_run_at_its_start(monkeypatch: pytest.MonkeyPatch) -> None:
+    from friwalk_mj.controllers.guidance import PaperController
+    from friwalk_mj.controllers.interface import ControllerError
+
+    for bad in (0, 2.5, True, "64"):
+        monkeypatch.setattr(PaperController, "batch_from", bad)
+        with pytest.raises(ControllerError, match="batch_from must be an integer >= 1"):
+            make_loop(scenarios.get("paper-cooperative"))

@@ -34,6 +34,7 @@ from friwalk_mj.controllers.interface import (
     BatchAction,
     BatchObservation,
     Observation,
+    batch_from,
     batch_step,
 )
 from friwalk_mj.loop import (
@@ -85,17 +86,23 @@ def _decide(
 ) -> dict[int, object]:
     """The controller stage: each observed walker's controller output, or the exception its
     scalar ``Onboard.decide`` raises. Controllers of a class with ``step_batch`` go in one call
-    per class; should that call raise (leaving every state as it was), those walkers run their
+    per class when they are at least the class's ``batch_from``; should that call raise (leaving every state as it was), those walkers run their
     scalar step one by one, so that the walker whose controller fails fails alone. Each walker's
     wall time gets its share of the calls it was in."""
     outs: dict[int, object] = {}
     vectorised: dict[BatchStep, list[tuple[int, Observation]]] = {}
+    scalar: list[tuple[int, Observation]] = []
     for i, obs in observed:
         step = batch_step(walkers[i].loop.onboard.controller)
         if step is None:
-            outs[i] = _scalar_decide(walkers[i], obs)
+            scalar.append((i, obs))
         else:
             vectorised.setdefault(step, []).append((i, obs))
+    for batched, members in list(vectorised.items()):
+        if len(members) < batch_from(walkers[members[0][0]].loop.onboard.controller):
+            scalar += vectorised.pop(batched)  # too few to pay for the vectorised call
+    for i, obs in sorted(scalar):
+        outs[i] = _scalar_decide(walkers[i], obs)
     for batched, members in vectorised.items():
         start = time.perf_counter()
         controllers = [walkers[i].loop.onboard.controller for i, _ in members]
