@@ -21,8 +21,13 @@
   it (``BatchObservation.stack`` and ``BatchAction.actions``), on the same observations of
   walkers moving along the path near it, side by side on twin controllers.
 
+- The tick's pieces at N = 32 (what remains between the loop and bare physics, without
+  cProfile's distortion): inclusive wall time per walker-tick of each piece of the batched tick,
+  timed by wrapping its method with a clock for one run of ``run_loops`` (about 0.1 us per
+  wrapped call, included), against the same run's wall time per walker-tick.
+
 ``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
-at N = 32 (what remains between it and bare physics).
+at N = 32.
 """
 
 from __future__ import annotations
@@ -206,6 +211,66 @@ def paper_controller(n: int, ticks: int) -> tuple[float, float]:
     return alone / (n * ticks) * 1e6, batched / (n * ticks) * 1e6
 
 
+def _pieces() -> list[tuple[str, Any, str]]:
+    """(figure name, owner, attribute) of the tick's pieces that :func:`tick_pieces` times, in
+    the order of a tick; indented names are parts of the piece above them."""
+    from friwalk_mj import loop, mujoco_plant, onboard, sensors
+    from friwalk_mj.batch import physics
+    from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
+    from friwalk_mj.people.person import Person
+
+    return [
+        ("observe", loop.LoopRun, "observe"),
+        ("  truth", mujoco_plant.MujocoPlant, "truth"),
+        ("  person", Person, "step"),
+        ("  sensors", sensors.Sensors, "read"),
+        ("  onboard_observe", onboard.Onboard, "observe"),
+        ("    estimator", CoupledEstimator, "step"),
+        ("    monitor", onboard, "monitor_step"),
+        ("controller", onboard.Onboard, "decide"),
+        ("act", loop.LoopRun, "act"),
+        ("  command", onboard.Onboard, "command"),
+        ("  row_buffer", loop._Buffer, "append"),
+        ("physics", physics.BatchPhysics, "advance"),
+    ]
+
+
+def tick_pieces(n: int, ticks: int) -> tuple[float, dict[str, float]]:
+    """(wall time per walker-tick [us], {piece: inclusive time per walker-tick [us]}) of one
+    ``run_loops`` over ``n`` loops, each piece's method wrapped with a clock meanwhile."""
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.batch.loop import run_loops
+
+    spent = dict.fromkeys((name for name, _, _ in _pieces()), 0.0)
+    originals = []
+
+    def clocked(name: str, method: Any) -> Any:
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                spent[name] += time.perf_counter() - start
+
+        return timed
+
+    loops = [make_loop(s) for s in _scenarios(n, ticks)]
+    try:
+        for name, owner, attribute in _pieces():
+            method = owner.__dict__[attribute]
+            originals.append((owner, attribute, method))
+            setattr(owner, attribute, clocked(name, getattr(owner, attribute)))
+        with gc_paused():
+            start = time.perf_counter()
+            run_loops(loops, keep_series=False)
+            wall = time.perf_counter() - start
+    finally:
+        for owner, attribute, method in originals:
+            setattr(owner, attribute, method)
+    walker_ticks = n * ticks
+    return wall / walker_ticks * 1e6, {k: v / walker_ticks * 1e6 for k, v in spent.items()}
+
+
 def _rss_mb() -> float:
     with open("/proc/self/statm") as handle:
         return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
@@ -295,6 +360,15 @@ def run(quick: bool = False) -> list[Result]:
               f"{batched:.1f} us ({alone / batched:.1f}x)", flush=True)  # fmt: skip
         note = f"scalar step {alone:.1f} us; with stack and actions"
         results.append(report(f"batch.paper_controller_us.n{n}", batched, "us", note))
+    total, pieces = tick_pieces(32, 30 if quick else 200)
+    print(f"the tick's pieces at N = 32, per walker-tick (whole tick {total:.1f} us):")
+    for name, value in pieces.items():
+        print(f"  {name:<20} {value:6.1f} us ({100 * value / total:4.1f} %)", flush=True)
+    parts = sum(pieces[k] for k in ("observe", "controller", "act", "physics"))
+    note = f"the rest (stages' own lines) {total - parts:.1f} us"
+    results.append(report("batch.tick_us.n32", total, "us", note))
+    for name, value in pieces.items():
+        results.append(report(f"batch.tick_us.n32.{name.strip()}", value, "us"))
     per_walker = memory_per_walker(8 if quick else 32)
     print(f"memory per walker: {per_walker:.1f} MB", flush=True)
     note = f"RSS, {8 if quick else 32} walkers more, fresh processes"
