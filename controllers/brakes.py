@@ -203,12 +203,16 @@ class BrakeModel(ABC):
         return _columns(rows, 2)  # type: ignore[return-value]
 
 
+BATCH_FORMS = ("acting_speeds_batch", "allocate_batch", "levels_batch")
+"""The vectorised forms a brake class defines beside its scalar methods."""
+
+
 def batch_kind(brake: BrakeModel) -> type[BrakeModel]:
     """The class whose ``*_batch`` forms compute for ``brake``: its own class if that defines
     them itself (all three), else :class:`BrakeModel` (brake by brake through the scalar
     methods, which a subclass may have changed)."""
     kind = type(brake)
-    return kind if "allocate_batch" in vars(kind) else BrakeModel
+    return kind if all(name in vars(kind) for name in BATCH_FORMS) else BrakeModel
 
 
 def _brake_by_brake(

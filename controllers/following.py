@@ -23,9 +23,9 @@ Decisions where the method is open (docs/method.md, section 4; tested in
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import astuple, dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -138,6 +138,70 @@ def _sinc_prime(x: float) -> float:
     return (x * math.cos(x) - math.sin(x)) / (x * x)
 
 
+class _Functions(NamedTuple):
+    """The functions the law's chain calls: of floats (:func:`follow`) or, element by element
+    to the same bits, of arrays (:func:`follow_batch`)."""
+
+    cos: Callable[[Any], Any]
+    sin: Callable[[Any], Any]
+    tanh: Callable[[Any], Any]
+    sinc: Callable[[Any], Any]
+    sinc_prime: Callable[[Any], Any]
+
+
+def _law(
+    fn: _Functions,
+    p: Any, l: Any, th: Any, c: Any,
+    v: Any, omega: Any, v_dot: Any, v_ddot: Any,
+    k1: Any, k2: Any, k3: Any, k4: Any, k5: Any, k6: Any, k7: Any, k8: Any,
+    k_delta: Any, v_d: Any, u_f: Any, a_n: Any,
+) -> tuple[Any, ...]:  # fmt: skip
+    """The chain of eq. 7 (:func:`follow`'s docstring) from the Frenet errors p, l, th and the
+    curvature c, on floats or on (N,) arrays alike (one implementation, the same operations in
+    the same order): (u_n, delta, omega_d, omega_d_dot, s_dot, V_d)."""
+    cos_th, sin_th = fn.cos(th), fn.sin(th)
+    s_dot = v * cos_th + k2 * p
+    p_dot = -s_dot * (1.0 - c * l) + v * cos_th
+    l_dot = -c * s_dot * p + v * sin_th
+    th_dot = omega - c * s_dot
+
+    xv = l * v
+    xv_dot = l_dot * v + l * v_dot
+    tanh_x = fn.tanh(xv)
+    sech2 = 1.0 - tanh_x * tanh_x
+    delta = -k_delta * tanh_x
+    delta_dot = -k_delta * sech2 * xv_dot
+
+    err = th - delta
+    half_sum, half_diff = 0.5 * (th + delta), 0.5 * err
+    sinc_h = fn.sinc(half_diff)
+    cos_h = fn.cos(half_sum)
+    S = cos_h * sinc_h
+    S_dot = -fn.sin(half_sum) * 0.5 * (th_dot + delta_dot) * sinc_h + cos_h * fn.sinc_prime(
+        half_diff
+    ) * 0.5 * (th_dot - delta_dot)
+
+    k61 = k6 / k1
+    omega_d = c * s_dot + delta_dot - k61 * xv * S - k3 * err
+
+    s_ddot = v_dot * cos_th - v * sin_th * th_dot + k2 * p_dot
+    l_ddot = -c * s_ddot * p - c * s_dot * p_dot + v_dot * sin_th + v * cos_th * th_dot
+    xv_ddot = l_ddot * v + 2.0 * l_dot * v_dot + l * v_ddot
+    delta_ddot = -k_delta * sech2 * (xv_ddot - 2.0 * tanh_x * xv_dot * xv_dot)
+    omega_d_dot = (
+        c * s_ddot + delta_ddot - k61 * (xv_dot * S + xv * S_dot) - k3 * (th_dot - delta_dot)
+    )
+
+    u_n = (omega_d_dot - (k1 / k7) * err - k4 * (omega - omega_d)) / a_n
+    V_d = 0.5 * (
+        k6 * (p * p + l * l)
+        + k1 * err * err
+        + k7 * (omega - omega_d) * (omega - omega_d)
+        + k8 * (v - v_d) * (v - v_d)
+    )
+    return u_n, delta, omega_d, omega_d_dot, s_dot, V_d
+
+
 def follow(
     path: Path,
     s: float,
@@ -163,46 +227,10 @@ def follow(
     u_f = -g.k5 * (v - g.v_d) / walker.a_f
     if v_dot is None:
         v_dot = walker.a_f * u_f
-
-    cos_th, sin_th = math.cos(th), math.sin(th)
-    s_dot = v * cos_th + g.k2 * p
-    p_dot = -s_dot * (1.0 - c * l) + v * cos_th
-    l_dot = -c * s_dot * p + v * sin_th
-    th_dot = omega - c * s_dot
-
-    xv = l * v
-    xv_dot = l_dot * v + l * v_dot
-    tanh_x = math.tanh(xv)
-    sech2 = 1.0 - tanh_x * tanh_x
-    delta = -g.k_delta * tanh_x
-    delta_dot = -g.k_delta * sech2 * xv_dot
-
-    err = th - delta
-    half_sum, half_diff = 0.5 * (th + delta), 0.5 * err
-    sinc_h = _sinc(half_diff)
-    S = math.cos(half_sum) * sinc_h
-    S_dot = -math.sin(half_sum) * 0.5 * (th_dot + delta_dot) * sinc_h + math.cos(
-        half_sum
-    ) * _sinc_prime(half_diff) * 0.5 * (th_dot - delta_dot)
-
-    k61 = g.k6 / g.k1
-    omega_d = c * s_dot + delta_dot - k61 * xv * S - g.k3 * err
-
-    s_ddot = v_dot * cos_th - v * sin_th * th_dot + g.k2 * p_dot
-    l_ddot = -c * s_ddot * p - c * s_dot * p_dot + v_dot * sin_th + v * cos_th * th_dot
-    xv_ddot = l_ddot * v + 2.0 * l_dot * v_dot + l * v_ddot
-    delta_ddot = -g.k_delta * sech2 * (xv_ddot - 2.0 * tanh_x * xv_dot * xv_dot)
-    omega_d_dot = (
-        c * s_ddot + delta_ddot - k61 * (xv_dot * S + xv * S_dot) - g.k3 * (th_dot - delta_dot)
-    )
-
-    u_n = (omega_d_dot - (g.k1 / g.k7) * err - g.k4 * (omega - omega_d)) / walker.a_n
-    V_d = 0.5 * (
-        g.k6 * (p * p + l * l)
-        + g.k1 * err * err
-        + g.k7 * (omega - omega_d) * (omega - omega_d)
-        + g.k8 * (v - g.v_d) * (v - g.v_d)
-    )
+    u_n, delta, omega_d, omega_d_dot, s_dot, V_d = _law(
+        _SCALAR, p, l, th, c, v, omega, v_dot, v_ddot,
+        g.k1, g.k2, g.k3, g.k4, g.k5, g.k6, g.k7, g.k8, g.k_delta, g.v_d, u_f, walker.a_n,
+    )  # fmt: skip
     return FollowingOutput(u_n, u_f, p, l, th, delta, omega_d, omega_d_dot, s_dot, V_d)
 
 
@@ -239,54 +267,18 @@ def follow_batch(
     :meth:`FollowingGains.as_tuple`'s order.
 
     Equal to :func:`follow` walker by walker to the bit: the Frenet errors and the curvature are
-    :func:`~friwalk_mj.controllers.path.frenet_batch`'s, the chain is the same operations in the same order on arrays,
-    and tanh and the cube (where numpy's differ from math's in the last bit) are math's,
-    element by element.
+    :func:`~friwalk_mj.controllers.path.frenet_batch`'s, the chain is :func:`follow`'s own
+    (``_law``) on arrays, with the transcendental functions math's element by element
+    (:mod:`~friwalk_mj.controllers.exact`).
     """
     k1, k2, k3, k4, k5, k6, k7, k8, k_delta, v_d = gains
     p, l, th, c = frenet_batch(paths, x, y, theta, s)
     with np.errstate(all="ignore"):
         u_f = -k5 * (v - v_d) / a_f
-        cos_th, sin_th = exact.cos(th), exact.sin(th)
-        s_dot = v * cos_th + k2 * p
-        p_dot = -s_dot * (1.0 - c * l) + v * cos_th
-        l_dot = -c * s_dot * p + v * sin_th
-        th_dot = omega - c * s_dot
-
-        xv = l * v
-        xv_dot = l_dot * v + l * v_dot
-        tanh_x = exact.tanh(xv)
-        sech2 = 1.0 - tanh_x * tanh_x
-        delta = -k_delta * tanh_x
-        delta_dot = -k_delta * sech2 * xv_dot
-
-        err = th - delta
-        half_sum, half_diff = 0.5 * (th + delta), 0.5 * err
-        sinc_h = _sinc_batch(half_diff)
-        cos_h, sin_h = exact.cos(half_sum), exact.sin(half_sum)
-        S = cos_h * sinc_h
-        S_dot = -sin_h * 0.5 * (th_dot + delta_dot) * sinc_h + cos_h * _sinc_prime_batch(
-            half_diff
-        ) * 0.5 * (th_dot - delta_dot)
-
-        k61 = k6 / k1
-        omega_d = c * s_dot + delta_dot - k61 * xv * S - k3 * err
-
-        s_ddot = v_dot * cos_th - v * sin_th * th_dot + k2 * p_dot
-        l_ddot = -c * s_ddot * p - c * s_dot * p_dot + v_dot * sin_th + v * cos_th * th_dot
-        xv_ddot = l_ddot * v + 2.0 * l_dot * v_dot + l * 0.0
-        delta_ddot = -k_delta * sech2 * (xv_ddot - 2.0 * tanh_x * xv_dot * xv_dot)
-        omega_d_dot = (
-            c * s_ddot + delta_ddot - k61 * (xv_dot * S + xv * S_dot) - k3 * (th_dot - delta_dot)
-        )
-
-        u_n = (omega_d_dot - (k1 / k7) * err - k4 * (omega - omega_d)) / a_n
-        V_d = 0.5 * (
-            k6 * (p * p + l * l)
-            + k1 * err * err
-            + k7 * (omega - omega_d) * (omega - omega_d)
-            + k8 * (v - v_d) * (v - v_d)
-        )
+        u_n, delta, omega_d, omega_d_dot, s_dot, V_d = _law(
+            _ARRAYS, p, l, th, c, v, omega, v_dot, 0.0,
+            k1, k2, k3, k4, k5, k6, k7, k8, k_delta, v_d, u_f, a_n,
+        )  # fmt: skip
     return FollowingOutputs(u_n, u_f, p, l, th, delta, omega_d, omega_d_dot, s_dot, V_d)
 
 
@@ -303,3 +295,7 @@ def _sinc_prime_batch(x: np.ndarray) -> np.ndarray:
         xs = x[small]
         out[small] = -xs / 3.0 + exact.cube(xs) / 30.0
     return out
+
+
+_SCALAR = _Functions(math.cos, math.sin, math.tanh, _sinc, _sinc_prime)
+_ARRAYS = _Functions(exact.cos, exact.sin, exact.tanh, _sinc_batch, _sinc_prime_batch)
