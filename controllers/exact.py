@@ -21,8 +21,27 @@ __all__ = ["cos", "cube", "elementwise", "sin", "tanh"]
 
 
 def elementwise(fn: Callable[[float], float], x: np.ndarray) -> np.ndarray:
-    """``fn`` (a scalar function of a float) of each element of ``x``, a float array."""
-    return np.fromiter(map(fn, x.ravel().tolist()), dtype=float, count=x.size).reshape(x.shape)
+    """``fn`` (a scalar function of a float) of each element of ``x``, a float array.
+
+    Total, as numpy's forms are: where ``math`` raises, the element is NaN for a domain error
+    (the sine of an infinity) and an infinity of the argument's sign for an overflow (the cube
+    of 1e300). A vectorised form evaluates every branch on every element and selects
+    afterwards, so it meets arguments its scalar form never computes with."""
+    values = x.ravel().tolist()
+    try:
+        out = list(map(fn, values))
+    except (ValueError, OverflowError):
+        out = [_total(fn, e) for e in values]
+    return np.array(out, dtype=float).reshape(x.shape)
+
+
+def _total(fn: Callable[[float], float], e: float) -> float:
+    try:
+        return fn(e)
+    except ValueError:
+        return math.nan
+    except OverflowError:
+        return math.copysign(math.inf, e)
 
 
 def sin(x: np.ndarray) -> np.ndarray:
