@@ -182,8 +182,8 @@ def test_the_frenet_errors_and_the_law_equal_their_scalar_forms_on_special_state
 
 
 def test_the_sinc_series_branches_equal_their_scalar_forms() -> None:
-    x = np.array([0.0, -0.0, 1e-8, -1e-8, 9.99e-5, 1e-4, 1.01e-4, 9.99e-4, 1e-3, 1.1e-3, 0.5,
-                  math.nan, math.inf])  # fmt: skip
+    near = np.geomspace(1e-6, 3e-3, 300)  # both sides of the series' thresholds
+    x = np.array([0.0, -0.0, 1e-8, -1e-8, 1e-4, 1e-3, 0.5, math.nan, math.inf, *near, *-near])
     sinc, prime = following._sinc_batch(x), following._sinc_prime_batch(x)
     with np.errstate(all="ignore"):
         for i, e in enumerate(x.tolist()):
