@@ -207,8 +207,10 @@ def test_bad_arguments_are_refused_clearly() -> None:
     vec.reset(seed=0)
     with pytest.raises(InvalidParameter, match=r"actions must have shape \(2, 2\)"):
         vec.step(np.zeros(2))
+    before = [env._obs for env in vec.envs]
     with pytest.raises(InvalidParameter, match="actions must be finite brake levels"):
-        vec.step(np.full((2, 2), np.nan))
+        vec.step(np.array([[0.5, 0.5], [np.nan, 0.0]]))
+    assert [env._obs for env in vec.envs] == before  # no sub-environment acted
     with pytest.raises(InvalidParameter, match="seed must be None, an int or 2 seeds"):
         vec.reset(seed=[1, 2, 3])
     with pytest.raises(InvalidParameter, match="reset_mask"):
@@ -217,3 +219,27 @@ def test_bad_arguments_are_refused_clearly() -> None:
         vec.reset(options={"reset_mask": np.zeros(2, dtype=bool)})
     with pytest.raises(InvalidParameter, match="reset options"):
         vec.reset(options={"fixd": True})
+
+
+def test_a_reset_while_an_autoreset_is_pending_and_the_ignored_actions_equal_sync() -> None:
+    """A vector reset between an episode's end and its NEXT_STEP autoreset cancels the pending
+    autoreset (as sync's reset does); on an autoreset step the resetting sub-environments'
+    action rows are not read, NaN included (as sync does not read them)."""
+    kwargs: dict[str, Any] = {"scenario": MUJOCO, "overrides": ["duration=0.1", "plant=unicycle"]}
+    vec, sync = _pair(2, **kwargs)
+    vec.reset(seed=3), sync.reset(seed=3)
+    half = np.full((2, 2), 0.5, dtype=np.float32)
+    for _ in range(10):  # 0.1 s: both episodes end at the tenth step
+        a, b = vec.step(half), sync.step(half)
+    assert a[3].all() and b[3].all()
+    (obs_a, info_a), (obs_b, info_b) = vec.reset(seed=9), sync.reset(seed=9)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    _same_infos(info_a, info_b, "reset")
+    a, b = vec.step(half), sync.step(half)  # steps, not autoresets
+    _same_step(a, b, "after the reset")
+    assert a[4]["_reward_terms"].all()  # a step's info, not a reset's
+    for _ in range(9):
+        a, b = vec.step(half), sync.step(half)
+    assert a[3].all()
+    ignored = np.array([[np.nan, np.nan], [np.inf, -1.0]], dtype=np.float32)
+    _same_step(vec.step(ignored), sync.step(ignored), "autoreset with ignored actions")

@@ -23,7 +23,10 @@ A sub-environment's reset resets its plant (``LoopRun``) and reloads its row of 
 walker, brake or plant differs) the batch is rebuilt around the new set of MuJoCo plants, the
 others' simulations handed over whole (``BatchPhysics.store``, warm start included). A
 sub-environment whose physics breaks down (a tipped walker, a non-finite state) terminates
-alone with ``info["physics_error"]``, as the scalar environment does.
+alone with ``info["physics_error"]``, as the scalar environment does. Any other exception out
+of :meth:`step` (a sink's or Python's own error) leaves the sub-environments before the one
+that raised acted but not integrated, as a sync vector leaves them stepped: reset the vector
+before stepping it again.
 """
 
 from __future__ import annotations
@@ -157,7 +160,9 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 f"actions must have shape ({n}, 2) (one pair of brake levels per environment), "
                 f"got {actions.shape}"
             )
-        if not np.isfinite(actions).all():  # refused before any sub-environment acts
+        # Refused before any sub-environment acts; the rows of the sub-environments that reset
+        # this step are not read (as the sync vector does not read them).
+        if not np.isfinite(actions[~self._autoreset]).all():
             raise InvalidParameter(f"actions must be finite brake levels, got {actions!r}")
         results: list[Step | None] = [None] * n
         reset, going = [], []
