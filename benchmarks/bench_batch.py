@@ -25,6 +25,10 @@
   cProfile's distortion): inclusive wall time per walker-tick of each piece of the batched tick,
   timed by wrapping its method with a clock for one run of ``run_loops`` (about 0.1 us per
   wrapped call, included), against the same run's wall time per walker-tick.
+- The controller stage inside the loop at N = 8, 32, 128 (the same clock): the paper
+  controllers' scalar steps against one ``step_batch`` call (its ``batch_from`` set above and
+  below N), where the physics between two calls leaves the caches cold: what the paper
+  controller's ``batch_from`` rests on.
 
 ``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
 at N = 32.
@@ -215,6 +219,7 @@ def _pieces() -> list[tuple[str, Any, str]]:
     """(figure name, owner, attribute) of the tick's pieces that :func:`tick_pieces` times, in
     the order of a tick; indented names are parts of the piece above them."""
     from friwalk_mj import loop, mujoco_plant, onboard, sensors
+    from friwalk_mj.batch import loop as batch_loop
     from friwalk_mj.batch import physics
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.people.person import Person
@@ -227,7 +232,7 @@ def _pieces() -> list[tuple[str, Any, str]]:
         ("  onboard_observe", onboard.Onboard, "observe"),
         ("    estimator", CoupledEstimator, "step"),
         ("    monitor", onboard, "monitor_step"),
-        ("controller", onboard.Onboard, "decide"),
+        ("controller", batch_loop, "_decide"),
         ("act", loop.LoopRun, "act"),
         ("  command", onboard.Onboard, "command"),
         ("  row_buffer", loop._Buffer, "append"),
@@ -235,11 +240,23 @@ def _pieces() -> list[tuple[str, Any, str]]:
     ]
 
 
-def tick_pieces(n: int, ticks: int) -> tuple[float, dict[str, float]]:
+def tick_pieces(
+    n: int, ticks: int, paper_batch_from: int | None = None
+) -> tuple[float, dict[str, float]]:
     """(wall time per walker-tick [us], {piece: inclusive time per walker-tick [us]}) of one
-    ``run_loops`` over ``n`` loops, each piece's method wrapped with a clock meanwhile."""
+    ``run_loops`` over ``n`` loops, each piece's method wrapped with a clock meanwhile
+    (``paper_batch_from``: the paper controller's ``batch_from`` meanwhile, default its own)."""
     from friwalk_mj.assembly import make_loop
     from friwalk_mj.batch.loop import run_loops
+    from friwalk_mj.controllers.guidance import PaperController
+
+    if paper_batch_from is not None:
+        own = PaperController.batch_from
+        PaperController.batch_from = paper_batch_from
+        try:
+            return tick_pieces(n, ticks)
+        finally:
+            PaperController.batch_from = own
 
     spent = dict.fromkeys((name for name, _, _ in _pieces()), 0.0)
     originals = []
@@ -369,6 +386,14 @@ def run(quick: bool = False) -> list[Result]:
     results.append(report("batch.tick_us.n32", total, "us", note))
     for name, value in pieces.items():
         results.append(report(f"batch.tick_us.n32.{name.strip()}", value, "us"))
+    for n in PAPER_SIZES:
+        ticks = max(20, (400 if quick else 6400) // n)
+        scalar = tick_pieces(n, ticks, paper_batch_from=n + 1)[1]["controller"]
+        vectorised = tick_pieces(n, ticks, paper_batch_from=1)[1]["controller"]
+        print(f"the controller stage in the loop at N = {n}, per walker-tick: scalar steps "
+              f"{scalar:.1f} us, step_batch {vectorised:.1f} us", flush=True)  # fmt: skip
+        note = f"scalar steps {scalar:.1f} us (the paper's batch_from decides between them)"
+        results.append(report(f"batch.controller_stage_us.n{n}", vectorised, "us", note))
     per_walker = memory_per_walker(8 if quick else 32)
     print(f"memory per walker: {per_walker:.1f} MB", flush=True)
     note = f"RSS, {8 if quick else 32} walkers more, fresh processes"

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -127,6 +128,12 @@ class BangBangController:
     """The bang-bang hybrid guidance (``bangbang``); ``context.params`` is its
     :class:`BangBangParams`. Diagnostics: ``phase`` (0 follow, 1 approach), ``brake`` (-1 left,
     0 none, 1 right), ``heading_error`` e [rad] and ``switches`` (brake changes so far)."""
+
+    batch_from: ClassVar[int | None] = None
+    """Never in the engine: inside the batched loop its scalar steps cost 2.2-2.9 us per
+    walker-tick, its vectorised form 17, 7.7 and 5.9 us at 8, 32 and 128 walkers (the engine's
+    per-walker conversions alone exceed the scalar step). The form serves callers that hold
+    arrays already."""
 
     def __init__(self, context: ControllerContext) -> None:
         if not isinstance(context.params, BangBangParams):

@@ -311,10 +311,11 @@ class PaperController:
     """
 
     batch_from: ClassVar[int] = 64
-    """The vectorised form costs a fixed ~0.2 ms per call (some 200 array operations) plus
-    ~11 us per walker, the scalar step ~14.5 us per walker (inside the batched loop, where the
-    physics between calls leaves the caches cold: 17-19 us per walker at 32 walkers, 12-14 at
-    128, against 13-16 scalar): it pays from F / (14.5 - 11) ~ 60 walkers."""
+    """Inside the batched loop (``bench_batch``'s ``batch.controller_stage_us``: the physics
+    between two calls leaves the caches cold) one ``step_batch`` call cost 52, 22 and 12 us per
+    walker at N = 8, 32 and 128 against 14-17 us for the scalar steps: a fixed ~0.4 ms per call
+    plus ~9 us per walker, so it pays from about 0.4 ms / (14 - 9) us ~ 80 walkers (an earlier
+    run: ~60). Near the crossover both cost the same, so the exact figure matters little."""
 
     def __init__(self, context: ControllerContext) -> None:
         if not isinstance(context.params, GuidanceParams):

@@ -13,9 +13,11 @@ A controller class may also offer the vectorised form, a classmethod
 ``step_batch(controllers, obs: BatchObservation) -> BatchAction`` (:class:`BatchController`):
 one call for many walkers' controllers of that class, each field of the observation and of the
 action an (N,) array. The batched engine (``friwalk_mj.batch``) calls it for all the walkers
-whose controllers have it, when they are at least the class's ``batch_from`` (an int, default
-1: the fewest walkers for which the vectorised form is faster than their scalar steps, a figure
-the class states from measurement; fewer run their scalar steps, with the same results); every
+whose controllers have it, when they are at least the class's ``batch_from`` (the fewest
+walkers for which the class measured its vectorised form faster than their scalar steps inside
+the engine; default 1; None: at no size, because the engine's per-walker conversions alone cost
+more than the scalar step, and the form serves callers that hold arrays already); fewer run
+their scalar steps, with the same results; every
 other controller runs its scalar ``step`` per walker. The
 vectorised form must give, walker by walker, what ``step`` gives (tested for each built-in to
 1e-9), update each controller's state as ``step`` would, and leave every state as it was when
@@ -27,9 +29,10 @@ Built-in controllers: ``paper`` (``controllers.guidance.PaperController``), ``ba
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Protocol
+from typing import Any, ClassVar, NamedTuple, Protocol
 
 import numpy as np
 
@@ -191,7 +194,8 @@ class BatchAction(NamedTuple):
 
 class BatchController(Protocol):
     """A controller class with the vectorised form of ``step`` (module docstring); it may
-    also set ``batch_from``, the fewest walkers worth one ``step_batch`` call (default 1)."""
+    also set ``batch_from``, the fewest walkers worth one ``step_batch`` call in the engine
+    (default 1; None: none)."""
 
     @classmethod
     def step_batch(
@@ -207,15 +211,25 @@ def batch_step(
     return step if callable(step) else None
 
 
-def batch_from(controller: object) -> int:
+def batch_from(controller: object) -> int | None:
     """The fewest walkers for which the engine calls the class's ``step_batch`` (module
-    docstring): its ``batch_from``, default 1."""
+    docstring): its ``batch_from``, default 1, None for never.
+
+    Raises:
+        ControllerError: ``batch_from`` is not None or a whole number >= 1.
+    """
     value = getattr(type(controller), "batch_from", 1)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+    if value is None:
+        return None
+    try:
+        count = None if isinstance(value, bool) else operator.index(value)
+    except TypeError:
+        count = None
+    if count is None or count < 1:
         raise ControllerError(
-            f"{type(controller).__name__}.batch_from must be an integer >= 1, got {value!r}"
+            f"{type(controller).__name__}.batch_from must be None or an integer >= 1, got {value!r}"
         )
-    return value
+    return count
 
 
 class ControllerError(RuntimeError):
@@ -268,6 +282,11 @@ def as_action(
 
 class Released:
     """The controller ``none``: both brakes released, always (the unguided baseline)."""
+
+    batch_from: ClassVar[int | None] = None
+    """Never in the engine: its scalar step costs 1-2 us per walker-tick there, its vectorised
+    form with the engine's conversions 4 us at 32 and 128 walkers (``bench_batch``'s clock on
+    ``_decide``)."""
 
     def __init__(self, context: ControllerContext) -> None:
         self.context = context

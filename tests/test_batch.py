@@ -386,6 +386,7 @@ def test_a_vectorised_controller_that_raises_falls_back_to_per_walker_steps(
         raise RuntimeError("vectorised form broken")
 
     monkeypatch.setattr(BangBangController, "step_batch", classmethod(broken))
+    monkeypatch.setattr(BangBangController, "batch_from", 1)
     base = _short(scenarios.get("s-curve"), 1.0)
     runs = [dataclasses.replace(base, controller="bangbang", seed=k) for k in range(3)]
     assert_agree(runs)
@@ -442,5 +443,21 @@ def test_a_bad_batch_from_fails_the_run_at_its_start(monkeypatch: pytest.MonkeyP
 
     for bad in (0, 2.5, True, "64"):
         monkeypatch.setattr(PaperController, "batch_from", bad)
-        with pytest.raises(ControllerError, match="batch_from must be an integer >= 1"):
+        with pytest.raises(ControllerError, match="batch_from must be None or an integer >= 1"):
             make_loop(scenarios.get("paper-cooperative"))
+    monkeypatch.setattr(PaperController, "batch_from", np.int64(2))  # any integer type
+    make_loop(scenarios.get("paper-cooperative"))
+
+
+def test_a_class_whose_vectorised_form_never_pays_runs_its_scalar_steps(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """bangbang and none state batch_from None: the engine never calls their step_batch."""
+    from friwalk_mj.controllers.bangbang import BangBangController
+    from friwalk_mj.controllers.interface import Released
+
+    base = dataclasses.replace(_short(scenarios.get("s-curve"), 0.5), plant="unicycle")
+    for cls, name in ((BangBangController, "bangbang"), (Released, "none")):
+        sizes = _counting_step_batch(monkeypatch, cls)
+        assert_agree([dataclasses.replace(base, controller=name, seed=k) for k in range(8)])
+        assert sizes == [], name

@@ -99,7 +99,8 @@ def _decide(
         else:
             vectorised.setdefault(step, []).append((i, obs))
     for batched, members in list(vectorised.items()):
-        if len(members) < batch_from(walkers[members[0][0]].loop.onboard.controller):
+        fewest = batch_from(walkers[members[0][0]].loop.onboard.controller)
+        if fewest is None or len(members) < fewest:
             scalar += vectorised.pop(batched)  # too few to pay for the vectorised call
     for i, obs in sorted(scalar):
         outs[i] = _scalar_decide(walkers[i], obs)

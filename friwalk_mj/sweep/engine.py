@@ -65,7 +65,7 @@ class Execution:
 
     ``payloads`` maps the id of every run that has a result (all of them unless stopped) to its
     metrics.json content; ``skipped`` counts the runs found done and not run again, ``ran``
-    those run this time; ``batch`` is the most runs stepped in lockstep per job (jobs may be
+    those run this time; ``batch`` is the batch size asked for (``--batch``; jobs may be
     smaller: :func:`jobs`).
     """
 
