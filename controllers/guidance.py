@@ -448,24 +448,12 @@ _T_D, _GAMMA, _STOP, _HOLD, _RELEASE, _V_DOT_TC, _THRUST_TC = range(10, 17)
 _R, _D, _B_W, _A_F, _A_N, _DT, _RESOLUTION = range(17, 24)
 _OUTPUTS = ("level_left", "level_right", "hold", "l", "theta_tilde", "V", "V_d", "u_n",
             "brake_difference", "f", "feasible")  # fmt: skip
-# The last controllers step_batch saw and their constants: the engine calls it with the same
-# walkers tick after tick, and the constants never change (params and walker are frozen).
-_constants_cache: list[tuple[Sequence[PaperController], np.ndarray]] = []
 
 
 def _constants(controllers: Sequence[PaperController]) -> np.ndarray:
     """The controllers' constants as a (24, N) array, row by row in ``_constants``' order."""
-    if _constants_cache:
-        seen, const = _constants_cache[0]
-        if len(seen) == len(controllers) and all(
-            a is b for a, b in zip(seen, controllers, strict=True)
-        ):
-            return const
     rows = [c._constants for c in controllers]
-    const = np.array(rows, dtype=float).reshape(len(rows), _N_CONSTANTS).T.copy()
-    const.setflags(write=False)
-    _constants_cache[:] = [(tuple(controllers), const)]
-    return const
+    return np.array(rows, dtype=float).reshape(len(rows), _N_CONSTANTS).T
 
 
 def _guidance_batch(
