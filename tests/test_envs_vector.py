@@ -243,3 +243,26 @@ def test_a_reset_while_an_autoreset_is_pending_and_the_ignored_actions_equal_syn
     assert a[3].all()
     ignored = np.array([[np.nan, np.nan], [np.inf, -1.0]], dtype=np.float32)
     _same_step(vec.step(ignored), sync.step(ignored), "autoreset with ignored actions")
+
+
+def test_max_episode_steps_cuts_episodes_as_the_sync_vectors_time_limit() -> None:
+    """``make_vec(..., max_episode_steps=k)``: the sync vector wraps each environment in
+    Gymnasium's TimeLimit; the entry point cuts its episodes at the same steps, to the bit."""
+    kwargs: dict[str, Any] = {
+        "scenario": MUJOCO,
+        "overrides": ["duration=0.4", "plant=unicycle"],
+        "max_episode_steps": 7,
+    }
+    vec, sync = _pair(3, **kwargs)
+    assert isinstance(vec, BrakeGuidanceVectorEnv) and vec.max_episode_steps == 7
+    vec.reset(seed=2), sync.reset(seed=2)
+    rng = np.random.default_rng(0)
+    cuts = 0
+    for k in range(40):
+        actions = rng.uniform(0.0, 1.0, (3, 2)).astype(np.float32)
+        a, b = vec.step(actions), sync.step(actions)
+        _same_step(a, b, f"step {k}")
+        cuts += int(a[3].sum())
+    assert cuts >= 9  # every 8 steps (7 steps and the reset) each
+    with pytest.raises(InvalidParameter, match="max_episode_steps must be None or an integer"):
+        BrakeGuidanceVectorEnv(2, MUJOCO, max_episode_steps=0)

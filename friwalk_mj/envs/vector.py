@@ -60,6 +60,9 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         scenario, overrides, episodes, reward, tunnel: as :class:`BrakeGuidanceEnv`, the same
             for every sub-environment (each draws its own episodes from its own ``np_random``).
         nthread: MuJoCo threads that step the batch (0: all CPUs).
+        max_episode_steps: cut each episode after this many steps (``truncated``), as
+            Gymnasium's ``TimeLimit`` does for ``make_vec(..., max_episode_steps=k)`` in sync
+            mode (and for an id registered with it); None: the scenario's duration only.
         render_mode, recording_dir: None only (refused clearly otherwise: render and record
             with a sync vector of ``BrakeGuidanceEnv``).
     """
@@ -77,6 +80,7 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         reward: RewardWeights = RewardWeights(),  # noqa: B008 (frozen)
         tunnel: float = DEFAULT_TUNNEL,
         nthread: int = 1,
+        max_episode_steps: int | None = None,
         render_mode: str | None = None,
         recording_dir: str | os.PathLike[str] | None = None,
     ) -> None:
@@ -85,6 +89,14 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 0:
             raise InvalidParameter(
                 f"nthread must be an integer >= 0 (0: all CPUs), got {nthread!r}"
+            )
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int)
+            or max_episode_steps < 1
+        ):
+            raise InvalidParameter(
+                f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r}"
             )
         for name, value in (("render_mode", render_mode), ("recording_dir", recording_dir)):
             if value is not None:
@@ -109,6 +121,8 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.observation_space = batch_space(first.observation_space, num_envs)
         self.action_space = batch_space(first.action_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=np.bool_)
+        self.max_episode_steps = max_episode_steps
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)  # steps of each episode so far
         self._observations = np.zeros((num_envs, SIZE), dtype=np.float64)
         self._physics: Any = None  # friwalk_mj.batch.physics.BatchPhysics, imported lazily
         self._slot: dict[int, int] = {}  # sub-environment -> its walker in the batch
@@ -145,6 +159,7 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._observations[i], info = self.envs[i].reset(seed=seeds[i], options=options)
             infos = self._add_info(infos, info, i)
         self._autoreset[reset] = False
+        self._elapsed[reset] = 0
         self._reload(reset)
         return self._observations.copy(), infos
 
@@ -184,6 +199,12 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             obs, reward, terminated[i], truncated[i], info = result
             self._observations[i], rewards[i] = obs, float(reward)
             infos = self._add_info(infos, info, i)
+        self._elapsed[reset] = 0
+        stepped = np.ones(n, dtype=np.bool_)
+        stepped[reset] = False
+        self._elapsed[stepped] += 1
+        if self.max_episode_steps is not None:  # TimeLimit's rule, after the step
+            truncated |= stepped & (self._elapsed >= self.max_episode_steps)
         self._autoreset = terminated | truncated
         return self._observations.copy(), rewards, terminated, truncated, infos
 
