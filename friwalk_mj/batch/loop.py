@@ -86,27 +86,22 @@ def _decide(
 ) -> dict[int, object]:
     """The controller stage: each observed walker's controller output, or the exception its
     scalar ``Onboard.decide`` raises. Controllers of a class with ``step_batch`` go in one call
-    per class when they are at least the class's ``batch_from``; should that call raise (leaving every state as it was), those walkers run their
-    scalar step one by one, so that the walker whose controller fails fails alone. Each walker's
-    wall time gets its share of the calls it was in."""
+    per class when they are at least the class's ``batch_from``; should that call raise
+    (leaving every state as it was), those walkers run their scalar step one by one, so that the
+    walker whose controller fails fails alone. Each walker's wall time gets its share of the
+    calls it was in."""
     outs: dict[int, object] = {}
-    vectorised: dict[BatchStep, list[tuple[int, Observation]]] = {}
-    scalar: list[tuple[int, Observation]] = []
+    groups: dict[BatchStep | None, list[tuple[int, Observation]]] = {}
     for i, obs in observed:
-        step = batch_step(walkers[i].loop.onboard.controller)
-        if step is None:
-            scalar.append((i, obs))
-        else:
-            vectorised.setdefault(step, []).append((i, obs))
-    for batched, members in list(vectorised.items()):
-        fewest = batch_from(walkers[members[0][0]].loop.onboard.controller)
-        if fewest is None or len(members) < fewest:
-            scalar += vectorised.pop(batched)  # too few to pay for the vectorised call
-    for i, obs in sorted(scalar):
-        outs[i] = _scalar_decide(walkers[i], obs)
-    for batched, members in vectorised.items():
-        start = time.perf_counter()
+        groups.setdefault(batch_step(walkers[i].loop.onboard.controller), []).append((i, obs))
+    for batched, members in groups.items():
         controllers = [walkers[i].loop.onboard.controller for i, _ in members]
+        fewest = None if batched is None else batch_from(controllers[0])
+        if batched is None or fewest is None or len(members) < fewest:
+            for i, obs in members:  # no vectorised form, or too few walkers to pay for it
+                outs[i] = _scalar_decide(walkers[i], obs)
+            continue
+        start = time.perf_counter()
         try:
             actions = batched(controllers, BatchObservation.stack([obs for _, obs in members]))
             outs.update(zip((i for i, _ in members), actions.actions(), strict=True))
