@@ -182,6 +182,19 @@ def pyinstrument_profile(work: Callable[[], object], out: str, interval: float) 
     return text
 
 
+def status_mb(field: str = "VmRSS") -> float:
+    """A memory figure of this process from /proc/self/status [MB] (``VmRSS`` resident now,
+    ``VmHWM`` its peak; Linux only, NaN elsewhere)."""
+    try:
+        lines = Path("/proc/self/status").read_text().splitlines()
+    except OSError:
+        return float("nan")
+    for line in lines:
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
 def bench_main(
     run: Callable[..., list[Result]],
     argv: Sequence[str] | None = None,

@@ -43,7 +43,7 @@ import tempfile
 import time
 from typing import Any
 
-from friwalk_mj.benchmarks import Result, bench_main, gc_paused, judged, report
+from friwalk_mj.benchmarks import Result, bench_main, gc_paused, judged, report, status_mb
 
 SCENARIO = "paper-cooperative"
 SIZES = (1, 8, 32, 128)
@@ -288,11 +288,6 @@ def tick_pieces(
     return wall / walker_ticks * 1e6, {k: v / walker_ticks * 1e6 for k, v in spent.items()}
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as handle:
-        return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
-
 def rss_after_loops(n: int) -> float:
     """Resident memory [MB] of this process after assembling ``n`` loops and running them 20
     ticks in one batch, with the loops still held."""
@@ -301,7 +296,7 @@ def rss_after_loops(n: int) -> float:
 
     loops = [make_loop(s) for s in _scenarios(n, 20)]
     run_loops(loops, keep_series=False)
-    return _rss_mb()
+    return status_mb()
 
 
 def memory_per_walker(n: int = 32) -> float:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from friwalk_mj.benchmarks import Result, bench_main, judged, median, on_path, report
+from friwalk_mj.benchmarks import Result, bench_main, judged, median, on_path, report, status_mb
 
 LENGTHS = (10.0, 40.0, 160.0)
 QUICK_LENGTHS = (5.0, 10.0, 20.0)
@@ -38,13 +38,6 @@ BATCHES = (1, 2, 4)
 ROUNDS = 3
 QUICK_ROUNDS = 1
 LINEAR_TOLERANCE = 1.25
-
-
-def _rss_mb() -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
 
 
 def straight(length: float, record: bool) -> tuple[float, float]:
@@ -81,7 +74,7 @@ def batch_child(n: int, quick: bool) -> dict[str, Any]:
             result = run(scenario, Path(out) / f"run{k}", record=True)
             walls.append(time.perf_counter() - start)
             sims.append(len(result.series["t"]) * scenario.control_period)
-            rss.append(_rss_mb())
+            rss.append(status_mb())
     return {"walls": walls, "sims": sims, "rss": rss}
 
 

@@ -29,20 +29,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from friwalk_mj.benchmarks import Result, bench_main, judged, on_path, report, serpentine
+from friwalk_mj.benchmarks import Result, bench_main, judged, on_path, report, serpentine, status_mb
 
 SCENARIO = "paper-uncooperative"
 DURATIONS = (600.0, 3600.0)
 QUICK_DURATIONS = (10.0, 60.0)
 TARGET_RATIO = 1.2
 PATH_LENGTH = 2400.0  # [m] of waypoints; 3600 s at 0.6 m/s is 2160 m
-
-
-def _status_kb(field: str) -> int:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith(field + ":"):
-            return int(line.split()[1])
-    return -1
 
 
 def child(
@@ -61,7 +54,7 @@ def child(
     scenario = on_path(base, serpentine(PATH_LENGTH), duration)
     load_model()
     MujocoPlant()
-    base_hwm, base_rss = _status_kb("VmHWM"), _status_kb("VmRSS")
+    base_hwm, base_rss = status_mb("VmHWM"), status_mb("VmRSS")
     start = time.perf_counter()
     result = run(scenario, out_dir, record=record, keep_series=keep)
     wall = time.perf_counter() - start
@@ -72,10 +65,10 @@ def child(
         "sim_time": result.metrics["sim_time_s"],
         "completed": bool(result.metrics["completed"]),
         "wall": wall,
-        "baseline_hwm_mb": base_hwm / 1024,
-        "baseline_rss_mb": base_rss / 1024,
-        "peak_hwm_mb": _status_kb("VmHWM") / 1024,
-        "end_rss_mb": _status_kb("VmRSS") / 1024,
+        "baseline_hwm_mb": base_hwm,
+        "baseline_rss_mb": base_rss,
+        "peak_hwm_mb": status_mb("VmHWM"),
+        "end_rss_mb": status_mb("VmRSS"),
         "recording_mb": size,
         "parquet_mb": parquet.stat().st_size / 1e6 if parquet.exists() else 0.0,
     }
