@@ -108,7 +108,6 @@ class Onboard:
         self._feedback = (0.0, 0.0)
         self._s: float | None = None
         self._first = True
-        self._estimate = self._last_estimate
         self._health = Health(None, False, False, False, False, False, False, False, None)
 
     @property
@@ -174,7 +173,7 @@ class Onboard:
         if self._encoder_fault and not health.encoder_fault:
             self._restart = True  # the filter saw bad counts: start it again from the next reading
         self._encoder_fault = health.encoder_fault
-        self._estimate, self._health = estimate, health
+        self._health = health
         pose = health.pose if health.pose is not None else (measured.x, measured.y, measured.theta)
         return self._observe(measured.t, pose, estimate)
 
@@ -213,7 +212,7 @@ class Onboard:
         hold = action.hold and not health.degraded
         self._command = BrakeCommand(levels[0], levels[1], hold)
         diagnostics = action.diagnostics if action.diagnostics is not None else NO_DIAGNOSTICS
-        return OnboardTick(self._command, diagnostics, self._estimate, health, obs)
+        return OnboardTick(self._command, diagnostics, self._last_estimate, health, obs)
 
     def step(
         self, measured: Measurement, encoder_valid: bool, pose_valid: bool, oracle: TruthSample
