@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -88,6 +88,12 @@ def run(
     return result
 
 
+class ClosingSink(BlockSink, Protocol):
+    """A block sink that holds a resource (a progress bar, a file, a recording stream)."""
+
+    def close(self) -> None: ...
+
+
 class RunFiles:
     """The files and sinks of one run (the arguments of :func:`run`): ``scenario.json`` and a
     ``metrics.json`` that says ``not finished`` when it is made, the series file, recording and
@@ -107,8 +113,7 @@ class RunFiles:
         progress: bool = False,
     ) -> None:
         self.out = out = prepare(out_dir, overwrite) if out_dir is not None else None
-        self.sinks: list[BlockSink] = []
-        self._closers: list[Any] = []
+        self.sinks: list[ClosingSink] = []
         if out is not None:
             # scenario.json first: a folder killed between the two files is then a run that did not
             # finish (which a resumed sweep replaces), not a folder of unknown files it must refuse.
@@ -132,7 +137,6 @@ class RunFiles:
                 scenario.control_period,
             )
             self.sinks.append(bar)
-            self._closers.append(bar)
         if out is not None:
             from friwalk_mj.timeseries import FILE_NAME, TimeseriesWriter
 
@@ -145,7 +149,6 @@ class RunFiles:
                 },
             )
             self.sinks.append(series_file)
-            self._closers.append(series_file)
         if (out is not None and record) or spawn:
             from friwalk_mj.model import reference_model
             from friwalk_mj.recording import Recorder
@@ -160,7 +163,6 @@ class RunFiles:
                 controller=scenario.controller,
             )
             self.sinks.append(recorder)
-            self._closers.append(recorder)
 
     def aborted(self, aborted: RunAborted) -> None:
         """metrics.json of a run that stopped early: its status, error and partial metrics."""
@@ -176,8 +178,8 @@ class RunFiles:
 
     def close(self) -> None:
         """Close the sinks (progress bar, series file, recording)."""
-        for closer in self._closers:
-            closer.close()
+        for sink in self.sinks:
+            sink.close()
 
     def finished(self, result: RunResult) -> None:
         """metrics.json of a finished run."""
