@@ -63,7 +63,6 @@ from pathlib import Path
 from typing import Any
 
 from friwalk_mj.files import write_json
-from friwalk_mj.scenarios import to_dict
 from friwalk_mj.sweep.backends import check_backend
 from friwalk_mj.sweep.engine import DONE_STATUSES, Execution, check_batch, execute_runs
 from friwalk_mj.sweep.outputs import _row, write_outputs
@@ -170,7 +169,7 @@ def run_sweep(
         files.update(write_outputs(spec, runs, rows, out))
         write_json(
             out / "sweep.json",
-            execution.manifest(defined, spec, runs, base_scenario=to_dict(runs[0].base)),
+            execution.manifest(defined, spec, runs, base_scenario=defined["base_scenario"]),
         )
         files["sweep.json"] = out / "sweep.json"
 
