@@ -134,7 +134,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             "results": [dataclasses.asdict(r) for r in results],
         }
         args.json.write_text(json.dumps(payload, indent=2, allow_nan=True) + "\n")
-    return EXIT_MISSED if exit_code(results, args.quick) else 0
+    return exit_code(results, args.quick)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
