@@ -245,6 +245,8 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         """After the sub-environments ``reset`` reset their plants: their batch rows reloaded,
         or, if the set of MuJoCo plants changed, a new batch (the others' simulations carried
         over whole)."""
+        if not reset:  # plants change only when their sub-environments reset
+            return
         plants = [(i, env.plant) for i, env in enumerate(self.envs)]
         mujoco = [(i, p) for i, p in plants if isinstance(p, MujocoPlant)]
         same = [i for i, _ in mujoco] == list(self._slot) and all(
