@@ -127,8 +127,6 @@ def physics_glue(n: int, ticks: int, whole_data: bool) -> float:
         plant.set_brakes(BrakeCommand(0.3, 0.3))
         plant.apply_handle_forces(HandleForces((20.0, 0.0), (20.0, 0.0)))
     physics = BatchPhysics(plants)  # type: ignore[arg-type]
-    for k in range(n):
-        physics.load(k)
     inside = [0.0]
     for group in physics.groups:
         step = group.batch.step

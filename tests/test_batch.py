@@ -158,8 +158,6 @@ def test_a_mujoco_warning_in_one_simulation_is_that_walkers_physics_error() -> N
 
     scalar, batched = pair(), pair()
     physics = BatchPhysics(batched)
-    for k in range(2):
-        physics.load(k)
     for plants in (scalar, batched):
         plants[0].apply_handle_forces(HandleForces((math.nan, 0.0), (0.0, 0.0)))
         plants[1].apply_handle_forces(HandleForces((20.0, 0.0), (20.0, 0.0)))
@@ -206,8 +204,6 @@ def test_batched_physics_is_bit_identical_to_mj_step() -> None:
     scalar, batched = plants(), plants()
     physics = BatchPhysics(batched, nthread=2)
     assert len(physics.groups) == 2  # with and without a payload body
-    for k in range(len(batched)):
-        physics.load(k)
     rng = np.random.default_rng(0)
     for tick in range(300):
         for a, b in zip(scalar, batched, strict=True):

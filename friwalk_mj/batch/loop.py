@@ -154,8 +154,6 @@ def run_loops(
         from friwalk_mj.batch.physics import BatchPhysics
 
         physics = BatchPhysics([walkers[i].loop.plant for i in batched], nthread)  # type: ignore[misc]
-        for k in range(len(batched)):
-            physics.load(k)
     slot = {walker: k for k, walker in enumerate(batched)}
     outcomes: list[Outcome | None] = [None] * len(walkers)
 

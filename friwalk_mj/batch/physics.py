@@ -196,7 +196,8 @@ class BatchPhysics:
     """The physics of many :class:`MujocoPlant` walkers, in one batch per layout.
 
     Args:
-        plants: the walkers (each used only through this engine's :meth:`advance` from now on).
+        plants: the walkers, each taken as it is now (after its ``reset``) and used only through
+            this engine's :meth:`advance` from now on.
         nthread: MuJoCo threads per batch (0: all CPUs).
     """
 
@@ -207,9 +208,11 @@ class BatchPhysics:
             by_layout.setdefault(layout(plant.model), []).append(i)
         self.groups = [_Group(self.plants, members, nthread) for members in by_layout.values()]
         self._group_of = {i: g for g in self.groups for i in g.members}
+        for walker in range(len(self.plants)):
+            self.load(walker)
 
     def load(self, walker: int) -> None:
-        """Take the walker's state as it is now (call after its ``reset``)."""
+        """Take the walker's state as it is now (call after a later ``reset`` of its plant)."""
         self._group_of[walker].load(walker)
 
     def store(self, walker: int) -> None:

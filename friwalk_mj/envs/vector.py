@@ -268,5 +268,3 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._batched = [p for _, p in mujoco]
             self._slot = {i: k for k, (i, _) in enumerate(mujoco)}
             self._physics = BatchPhysics(self._batched, self.nthread)
-            for k in range(len(self._batched)):
-                self._physics.load(k)
