@@ -212,12 +212,13 @@ class ClosedLoop:
             aborted = ("interrupted", error)
         except Exception as error:
             aborted = ("failed", error)
-        finally:
-            ticks.close(keep_first_error=aborted is not None)
-        result = ticks.result()
-        if aborted is not None:
-            raise RunAborted(aborted[0], aborted[1], result) from aborted[1]
-        return result
+        except BaseException:  # SystemExit and the like: send what was made, then go on out
+            ticks.close(keep_first_error=True)
+            raise
+        outcome = ticks.finish(aborted)
+        if isinstance(outcome, BaseException):
+            raise outcome
+        return outcome
 
 
 class LoopRun:
@@ -373,6 +374,24 @@ class LoopRun:
             except Exception:
                 if not keep_first_error:
                     raise
+
+    def finish(
+        self, aborted: tuple[str, BaseException] | None = None, wall_time_s: float | None = None
+    ) -> RunResult | BaseException:
+        """:meth:`close`, then the run's outcome: its :meth:`result`; with ``aborted`` (status,
+        cause: the run stopped early) the ``RunAborted`` carrying the partial result; or the
+        error a sink raised at the last flush of a run that had not failed."""
+        try:
+            self.close(keep_first_error=aborted is not None)
+        except Exception as sink_error:
+            return sink_error
+        result = self.result(wall_time_s)
+        if aborted is None:
+            return result
+        status, cause = aborted
+        stopped = RunAborted(status, cause, result)
+        stopped.__cause__ = cause
+        return stopped
 
     def result(self, wall_time_s: float | None = None) -> RunResult:
         """The run's metrics and (if kept) series so far; call :meth:`close` first.

@@ -40,7 +40,6 @@ from friwalk_mj.controllers.interface import (
 from friwalk_mj.loop import (
     BlockSink,
     ClosedLoop,
-    RunAborted,
     RunResult,
 )
 from friwalk_mj.mujoco_plant import MujocoPlant
@@ -60,25 +59,10 @@ class _Walker:
         self.run = loop.start(sinks, keep_series=keep_series)
         self.aborted: tuple[str, BaseException] | None = None
         self.wall = 0.0
-        self.done = False
 
     def finish(self) -> Outcome:
         """The run's outcome, after the last flush (as at the end of ``ClosedLoop.run``)."""
-        self.done = True
-        outcome: BaseException | None = None
-        try:
-            self.run.close(keep_first_error=self.aborted is not None)
-        except Exception as error:
-            outcome = error  # a sink's error of its own
-        result = self.run.result(self.wall)
-        if outcome is not None:
-            return outcome
-        if self.aborted is not None:
-            status, cause = self.aborted
-            aborted = RunAborted(status, cause, result)
-            aborted.__cause__ = cause
-            return aborted
-        return result
+        return self.run.finish(self.aborted, self.wall)
 
 
 def _decide(
@@ -226,7 +210,7 @@ def run_loops(
             active = [i for i in stepping if i not in errors]
     except KeyboardInterrupt as error:
         for i in active:
-            if not walkers[i].done:
+            if outcomes[i] is None:
                 walkers[i].aborted = ("interrupted", error)
                 end(i)
     return [outcome for outcome in outcomes if outcome is not None]
