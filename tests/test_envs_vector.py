@@ -95,7 +95,7 @@ def test_mujoco_episodes_equal_sync_to_the_bit_across_autoresets() -> None:
     a, b = vec.reset(seed=5), sync.reset(seed=5)
     np.testing.assert_array_equal(a[0], b[0])
     _same_infos(a[1], b[1], "reset")
-    assert vec._physics is not None and sorted(vec._slot) == [0, 1]
+    assert vec._plants is not None and vec._plants.batched == [0, 1]
     ends = _lockstep(vec, sync, 135, seed=1)
     assert (ends >= 2).all(), ends
     vec.close()
@@ -121,12 +121,12 @@ def test_a_reset_that_changes_the_walker_rebuilds_the_batch_to_the_bit() -> None
         a = vec.reset(options={"reset_mask": mask, "scenario": scenario})
         b = sync.reset(options={"reset_mask": mask, "scenario": scenario})
         np.testing.assert_array_equal(a[0], b[0])
-    assert sorted(vec._slot) == [0, 1] and len(vec._physics.groups) == 2
+    assert vec._plants.batched == [0, 1] and len(vec._plants.physics.groups) == 2
     assert not isinstance(vec.envs[2].plant, MujocoPlant)
     ends = _lockstep(vec, sync, 110, seed=4)
     assert ends.min() >= 2, ends
     # their next episodes were drawn from the base scenario again: its walker, another rebuild
-    assert sorted(vec._slot) == [0, 1, 2] and len(vec._physics.groups) == 1
+    assert vec._plants.batched == [0, 1, 2] and len(vec._plants.physics.groups) == 1
 
 
 def test_a_physics_error_ends_that_sub_environment_alone() -> None:
@@ -185,7 +185,7 @@ def test_unicycle_vector_equals_sync_and_reset_seeds() -> None:
     np.testing.assert_array_equal(a[1]["seed"][[0, 2]], b[1]["seed"][[0, 2]])
     a, b = vec.reset(seed=11), sync.reset(seed=11)
     np.testing.assert_array_equal(a[0], b[0])
-    assert vec._physics is None
+    assert vec._plants is not None and vec._plants.physics is None
     assert (_lockstep(vec, sync, 90, seed=8) >= 2).all()
 
 

@@ -30,6 +30,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from friwalk_mj.batch.physics import PlantSet
 from friwalk_mj.controllers.interface import (
     BatchAction,
     BatchObservation,
@@ -42,7 +43,6 @@ from friwalk_mj.loop import (
     ClosedLoop,
     RunResult,
 )
-from friwalk_mj.mujoco_plant import MujocoPlant
 
 BatchStep = Callable[[Sequence[Any], BatchObservation], BatchAction]
 Outcome = RunResult | BaseException
@@ -132,14 +132,11 @@ def run_loops(
     """
     sinks = sinks if sinks is not None else [()] * len(loops)
     walkers = [_Walker(loop, s, keep_series) for loop, s in zip(loops, sinks, strict=True)]
-    batched = [i for i, w in enumerate(walkers) if isinstance(w.loop.plant, MujocoPlant)]
-    physics = None
-    if batched:
-        from friwalk_mj.batch.physics import BatchPhysics
-
-        physics = BatchPhysics([walkers[i].loop.plant for i in batched], nthread)  # type: ignore[misc]
-    slot = {walker: k for k, walker in enumerate(batched)}
+    plants = PlantSet([w.loop.plant for w in walkers], nthread)
     outcomes: list[Outcome | None] = [None] * len(walkers)
+
+    def add_wall(i: int, seconds: float) -> None:
+        walkers[i].wall += seconds
 
     def end(i: int) -> None:
         outcomes[i] = outcome = walkers[i].finish()
@@ -183,27 +180,9 @@ def run_loops(
                     stepping.append(i)
                 else:
                     end(i)
-            start = time.perf_counter()
-            errors: dict[int, Exception] = {}
-            in_batch = [i for i in stepping if i in slot]
-            if physics is not None and in_batch:
-                failed = physics.advance(
-                    [slot[i] for i in in_batch], [walkers[i].loop.substeps for i in in_batch]
-                )
-                errors = {batched[k]: error for k, error in failed.items()}
-            share = (time.perf_counter() - start) / max(1, len(in_batch))
-            for i in in_batch:
-                walkers[i].wall += share
-            for i in stepping:
-                if i in slot:
-                    continue
-                w = walkers[i]
-                start = time.perf_counter()
-                try:
-                    w.loop.plant.advance(w.loop.substeps)
-                except Exception as error:
-                    errors[i] = error
-                w.wall += time.perf_counter() - start
+            errors = plants.advance(
+                stepping, [walkers[i].loop.substeps for i in stepping], spent=add_wall
+            )
             for i, failure in errors.items():
                 walkers[i].aborted = ("failed", failure)
                 end(i)

@@ -28,14 +28,15 @@ that walker's :class:`~friwalk_mj.plant.PhysicsError`; the others go on.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 
 import mujoco
 import mujoco.batch as mjbatch
 import numpy as np
 
 from friwalk_mj.mujoco_plant import MujocoPlant
-from friwalk_mj.plant import PhysicsError
+from friwalk_mj.plant import PhysicsError, Plant
 
 # The MjData fields a step starts from (the state of mj_getState's mjSTATE_INTEGRATION): copied
 # into a simulation's row when its walker is reset.
@@ -244,4 +245,68 @@ class BatchPhysics:
                 self.plants[walker].end_advance(starts[walker])
             except Exception as error:
                 errors[walker] = error
+        return errors
+
+
+class PlantSet:
+    """Plants of any kind advanced together: the MuJoCo ones in one :class:`BatchPhysics`,
+    every other (the unicycle) by its own ``advance``, so that a caller steps them all in one
+    call (the batched loop, the Gymnasium vector).
+
+    Args:
+        plants: the plants, each as it is now (after its ``reset``); index i is plants[i].
+        nthread: MuJoCo threads per batch (0: all CPUs).
+    """
+
+    def __init__(self, plants: Sequence[Plant], nthread: int = 1) -> None:
+        self.plants = list(plants)
+        self.batched = [i for i, plant in enumerate(self.plants) if isinstance(plant, MujocoPlant)]
+        """The indices of the MuJoCo plants, in the order of their walkers in ``physics``."""
+        self._slot = {i: k for k, i in enumerate(self.batched)}
+        mujoco = [self.plants[i] for i in self.batched]
+        self.physics = BatchPhysics(mujoco, nthread) if mujoco else None  # type: ignore[arg-type]
+
+    def load(self, i: int) -> None:
+        """Take plant i's state as it is now (after a later ``reset``)."""
+        if self.physics is not None and i in self._slot:
+            self.physics.load(self._slot[i])
+
+    def store(self, i: int) -> None:
+        """Give plant i its whole simulation state (:meth:`BatchPhysics.store`)."""
+        if self.physics is not None and i in self._slot:
+            self.physics.store(self._slot[i])
+
+    def advance(
+        self,
+        indices: Sequence[int],
+        n_steps: Sequence[int],
+        spent: Callable[[int, float], None] | None = None,
+    ) -> dict[int, Exception]:
+        """Advance plant ``indices[k]`` by ``n_steps[k]`` physics steps; the errors by index.
+        ``spent(i, seconds)`` is told each plant's wall time: its share of the batched call, or
+        its own ``advance``."""
+        steps = dict(zip(indices, n_steps, strict=True))
+        batched = [i for i in indices if i in self._slot]
+        errors: dict[int, Exception] = {}
+        if batched and self.physics is not None:
+            start = time.perf_counter()
+            failed = self.physics.advance(
+                [self._slot[i] for i in batched], [steps[i] for i in batched]
+            )
+            by_slot = {self._slot[i]: i for i in batched}
+            errors = {by_slot[k]: error for k, error in failed.items()}
+            share = (time.perf_counter() - start) / len(batched)
+            if spent is not None:
+                for i in batched:
+                    spent(i, share)
+        for i in indices:
+            if i in self._slot:
+                continue
+            start = time.perf_counter()
+            try:
+                self.plants[i].advance(steps[i])
+            except Exception as error:
+                errors[i] = error
+            if spent is not None:
+                spent(i, time.perf_counter() - start)
         return errors

@@ -40,12 +40,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from friwalk_mj import scenarios
+from friwalk_mj.batch.physics import PlantSet
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.envs.env import DEFAULT_TUNNEL, BrakeGuidanceEnv
 from friwalk_mj.envs.episodes import EpisodeFamily
 from friwalk_mj.envs.observation import SIZE
 from friwalk_mj.envs.reward import RewardWeights
-from friwalk_mj.mujoco_plant import MujocoPlant
 from friwalk_mj.plant import PhysicsError
 from friwalk_mj.scenarios.scenario import Scenario
 
@@ -124,9 +124,7 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.max_episode_steps = max_episode_steps
         self._elapsed = np.zeros(num_envs, dtype=np.int64)  # steps of each episode so far
         self._observations = np.zeros((num_envs, SIZE), dtype=np.float64)
-        self._physics: Any = None  # friwalk_mj.batch.physics.BatchPhysics, imported lazily
-        self._slot: dict[int, int] = {}  # sub-environment -> its walker in the batch
-        self._batched: list[MujocoPlant] = []  # the batch's plants, in slot order
+        self._plants: PlantSet | None = None  # the sub-environments' plants, by index
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -211,31 +209,17 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def close_extras(self, **kwargs: Any) -> None:
         for env in self.envs:
             env.close()
-        self._physics, self._slot, self._batched = None, {}, []
+        self._plants = None
 
     # the physics --------------------------------------------------------------------------------
 
     def _advance(self, going: Sequence[int]) -> dict[int, PhysicsError]:
         """One control period of the sub-environments ``going``: the MuJoCo walkers in one
         batched call, the others by their plant's own ``advance``. Their physics errors."""
-        errors: dict[int, Exception] = {}
-        batched = [i for i in going if i in self._slot]
-        if batched:
-            failed = self._physics.advance(
-                [self._slot[i] for i in batched],
-                [self.envs[i].loop.substeps for i in batched],  # type: ignore[union-attr]
-            )
-            by_slot = {self._slot[i]: i for i in batched}
-            errors = {by_slot[k]: error for k, error in failed.items()}
-        for i in going:
-            if i not in self._slot:
-                env = self.envs[i]
-                try:
-                    env.plant.advance(env.loop.substeps)  # type: ignore[union-attr]
-                except PhysicsError as error:
-                    errors[i] = error
+        assert self._plants is not None  # built by the first reset
+        substeps = [self.envs[i].loop.substeps for i in going]  # type: ignore[union-attr]
         physical: dict[int, PhysicsError] = {}
-        for i, failure in errors.items():
+        for i, failure in self._plants.advance(going, substeps).items():
             if not isinstance(failure, PhysicsError):
                 raise failure  # what the scalar environment's step would raise
             physical[i] = failure
@@ -243,28 +227,18 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     def _reload(self, reset: Sequence[int]) -> None:
         """After the sub-environments ``reset`` reset their plants: their batch rows reloaded,
-        or, if the set of MuJoCo plants changed, a new batch (the others' simulations carried
-        over whole)."""
+        or, if a reset gave one another plant, a new set (the others' simulations carried over
+        whole: ``PlantSet.store``)."""
         if not reset:  # plants change only when their sub-environments reset
             return
-        plants = [(i, env.plant) for i, env in enumerate(self.envs)]
-        mujoco = [(i, p) for i, p in plants if isinstance(p, MujocoPlant)]
-        same = [i for i, _ in mujoco] == list(self._slot) and all(
-            p is self._batched[self._slot[i]] for i, p in mujoco
-        )
-        if same:
+        plants = [env.plant for env in self.envs]
+        kept = self._plants
+        if kept is not None and all(p is q for p, q in zip(plants, kept.plants, strict=True)):
             for i in reset:
-                if i in self._slot:
-                    self._physics.load(self._slot[i])
+                kept.load(i)
             return
-        if self._physics is not None:
-            for i, slot in self._slot.items():
-                if i not in reset and self.envs[i].plant is self._batched[slot]:
-                    self._physics.store(slot)
-        self._physics, self._slot, self._batched = None, {}, []
-        if mujoco:
-            from friwalk_mj.batch.physics import BatchPhysics
-
-            self._batched = [p for _, p in mujoco]
-            self._slot = {i: k for k, (i, _) in enumerate(mujoco)}
-            self._physics = BatchPhysics(self._batched, self.nthread)
+        if kept is not None:
+            for i, plant in enumerate(kept.plants):
+                if i not in reset and plants[i] is plant:
+                    kept.store(i)
+        self._plants = PlantSet(plants, self.nthread)
