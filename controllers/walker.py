@@ -18,6 +18,10 @@ from friwalk_mj.controllers.validation import (
     positive,
 )
 
+GRAVITY = 9.81
+"""Gravitational acceleration [m/s^2]: MuJoCo's default, which the MJCF keeps (checked by
+tests/test_model.py); the ideal plant, the estimators and the people use the same number."""
+
 
 @dataclass(frozen=True)
 class WalkerParams:

@@ -13,12 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from friwalk_mj.controllers.validation import InvalidParameter, in_range, positive
-from friwalk_mj.controllers.walker import WalkerParams
+from friwalk_mj.controllers.walker import GRAVITY, WalkerParams
 from friwalk_mj.models import SCENE_XML
-
-# Gravitational acceleration [m/s^2]: MuJoCo's default, which the MJCF keeps (checked by
-# tests/test_model.py); the ideal plant's slope force uses the same number.
-GRAVITY = 9.81
 
 PACKAGED_MODEL = "friwalk"
 """``WalkerSpec.model`` naming the walker shipped with the package (``models/scene.xml``)."""

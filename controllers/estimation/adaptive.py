@@ -119,10 +119,8 @@ from friwalk_mj.controllers.estimation.base import (
 )
 from friwalk_mj.controllers.estimation.kalman import steady_state_gain
 from friwalk_mj.controllers.validation import InvalidParameter, each, in_range, positive
-from friwalk_mj.controllers.walker import WalkerParams
+from friwalk_mj.controllers.walker import GRAVITY, WalkerParams
 
-# Gravitational acceleration [m/s^2], the simulation's (friwalk_mj.walker_spec.GRAVITY).
-GRAVITY = 9.81
 # A rollator carries shopping, not a second person [kg]; the payload estimate stays below.
 MAX_PAYLOAD = 100.0
 # Nothing rides on a rollator more than a metre ahead of or behind its axle [m].

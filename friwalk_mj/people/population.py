@@ -52,11 +52,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from friwalk_mj.controllers.walker import GRAVITY
 from friwalk_mj.people.gait import GaitParams, step_frequency
 from friwalk_mj.people.params import PersonParams
 from friwalk_mj.people.perception import PerceptionParams
-
-GRAVITY = 9.81  # [m/s^2]
 
 # Reaction delay: Arechavaleta et al. 2008 (locomotion), Fozard et al. 1994 (slowing with age).
 BASE_DELAY = 0.2  # [s]
