@@ -59,6 +59,17 @@ from friwalk_mj.plant import (
 from friwalk_mj.walker_spec import WalkerSpec
 
 
+def _rotation(
+    qw: float, qx: float, qy: float, qz: float
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """The rotation matrix of a unit quaternion, row by row (r00, r01, ..., r22)."""
+    return (
+        1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
+        2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
+        2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy),
+    )  # fmt: skip
+
+
 class _Wheels:
     """The rear wheels' ids in one compiled model: brake actuators, holding locks, dofs."""
 
@@ -436,21 +447,7 @@ class MujocoPlant:
         t_start = float(self._data.time)
         # The chassis rotation R from its quaternion (qpos is current; xmat lags a step).
         _, _, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
-        r00, r01, r02 = (
-            1 - 2 * (qy * qy + qz * qz),
-            2 * (qx * qy - qw * qz),
-            2 * (qx * qz + qw * qy),
-        )
-        r10, r11, r12 = (
-            2 * (qx * qy + qw * qz),
-            1 - 2 * (qx * qx + qz * qz),
-            2 * (qy * qz - qw * qx),
-        )
-        r20, r21, r22 = (
-            2 * (qx * qz - qw * qy),
-            2 * (qy * qz + qw * qx),
-            1 - 2 * (qx * qx + qy * qy),
-        )
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
         # The wrench about the chassis centre of mass: sum of F_w and (R arm) x F_w, F_w = R F_b.
         down = self._forces.down
         fx = fy = fz = tx = ty = tz = 0.0
@@ -519,12 +516,7 @@ class MujocoPlant:
         """
         d = self._data
         x, y, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
-        r00, r10 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz)
-        r20, r21, r22 = (
-            2 * (qx * qz - qw * qy),
-            2 * (qy * qz + qw * qx),
-            1 - 2 * (qx * qx + qy * qy),
-        )
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
         theta = math.atan2(r10, r00)
         c, s = math.cos(theta), math.sin(theta)
         v_x, v_y, v_z, w_x, w_y, w_z = (float(q) for q in self._root_qvel)
@@ -538,8 +530,6 @@ class MujocoPlant:
         # v_b + w_b x p plus the wheel's (w_b + alpha' e_y) x (-r n), n = world z in the chassis
         # frame (the floor's normal), minus its normal part.
         n_x, n_y, n_z = r20, r21, r22
-        r01, r11 = 2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz)
-        r02, r12 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx)
         b_x = r00 * v_x + r10 * v_y + r20 * v_z
         b_y = r01 * v_x + r11 * v_y + r21 * v_z
         b_z = r02 * v_x + r12 * v_y + r22 * v_z
