@@ -117,7 +117,7 @@ from friwalk_mj.controllers.estimation.base import (
     EstimatorParams,
     check_levels,
 )
-from friwalk_mj.controllers.estimation.kalman import steady_state_gain
+from friwalk_mj.controllers.estimation.kalman import chain_model, steady_state_gain
 from friwalk_mj.controllers.validation import InvalidParameter, each, in_range, positive
 from friwalk_mj.controllers.walker import GRAVITY, WalkerParams
 
@@ -201,26 +201,6 @@ class AdaptiveParams:
     def slip_gate(self) -> float:
         """Two-sided Gaussian gate of ``slip_false_alarm``, in standard deviations (4.42)."""
         return float(-ndtri(0.5 * self.slip_false_alarm))
-
-
-def chain_model(dt: float, push_density: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact discretisation of x = (alpha_l, alpha_r, alpha_l', alpha_r', psi_l, psi_r):
-    alpha' = speed, speed' = psi (+ a known acceleration, an input the prediction adds),
-    psi' = white with covariance density ``push_density`` (2 x 2).
-
-    Returns (F, Q): x_(k+1) = F x_k (+ input) + w_k, cov(w) = Q.
-    """
-    I2, Z = np.eye(2), np.zeros((2, 2))
-    F = np.block([[I2, dt * I2, 0.5 * dt * dt * I2], [Z, I2, dt * I2], [Z, Z, I2]])
-    W = push_density
-    Q = np.block(
-        [
-            [dt**5 / 20.0 * W, dt**4 / 8.0 * W, dt**3 / 6.0 * W],
-            [dt**4 / 8.0 * W, dt**3 / 3.0 * W, dt**2 / 2.0 * W],
-            [dt**3 / 6.0 * W, dt**2 / 2.0 * W, dt * W],
-        ]
-    )
-    return F, 0.5 * (Q + Q.T)
 
 
 ENCODERS, ENCODERS_IMU, SLIP = "encoders", "encoders+accelerometer", "slip"

@@ -46,6 +46,28 @@ def steady_state_gain(
     return K, P, S
 
 
+def chain_model(dt: float, push_density: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of an integrator chain per wheel, x = (alpha, alpha', psi) with
+    each block over the n wheels of ``push_density`` (n x n): alpha' = speed, speed' = psi
+    (+ a known acceleration, an input the prediction adds), psi' = white with covariance
+    density ``push_density``.
+
+    Returns (F, Q): x_(k+1) = F x_k (+ input) + w_k, cov(w) = Q.
+    """
+    W = push_density
+    n = W.shape[0]
+    I, Z = np.eye(n), np.zeros((n, n))
+    F = np.block([[I, dt * I, 0.5 * dt * dt * I], [Z, I, dt * I], [Z, Z, I]])
+    Q = np.block(
+        [
+            [dt**5 / 20.0 * W, dt**4 / 8.0 * W, dt**3 / 6.0 * W],
+            [dt**4 / 8.0 * W, dt**3 / 3.0 * W, dt**2 / 2.0 * W],
+            [dt**3 / 6.0 * W, dt**2 / 2.0 * W, dt * W],
+        ]
+    )
+    return F, 0.5 * (Q + Q.T)
+
+
 def coupled_model(
     walker: WalkerParams, dt: float, sigma_tau: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

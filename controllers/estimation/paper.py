@@ -12,7 +12,7 @@ from friwalk_mj.controllers.estimation.base import (
     EstimatorParams,
     check_levels,
 )
-from friwalk_mj.controllers.estimation.kalman import steady_state_gain
+from friwalk_mj.controllers.estimation.kalman import chain_model, steady_state_gain
 from friwalk_mj.controllers.walker import WalkerParams
 
 
@@ -43,14 +43,7 @@ class PaperEstimator(EstimatorBase):
         super().__init__(walker, dt, params, brake)
         self.J_eq = walker.J_eq
         q_jerk = (params.torque_rate_density / self.J_eq) ** 2
-        F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-        Q = q_jerk * np.array(
-            [
-                [dt**5 / 20, dt**4 / 8, dt**3 / 6],
-                [dt**4 / 8, dt**3 / 3, dt**2 / 2],
-                [dt**3 / 6, dt**2 / 2, dt],
-            ]
-        )
+        F, Q = chain_model(dt, np.array([[q_jerk]]))
         H = np.array([[1.0, 0.0, 0.0]])
         R = np.array([[params.encoder_variance]])
         K, P_prior, S = steady_state_gain(F, H, Q, R)
