@@ -215,7 +215,6 @@ class _Measurement(NamedTuple):
     gain: np.ndarray
     prior_covariance: np.ndarray
     innovation_covariance: np.ndarray
-    IKH: np.ndarray
     jump_gain: np.ndarray
 
     @classmethod
@@ -223,7 +222,7 @@ class _Measurement(NamedTuple):
         cls, F: np.ndarray, Q: np.ndarray, H: np.ndarray, R: np.ndarray, Q_jump: np.ndarray
     ) -> _Measurement:
         K, P, S = steady_state_gain(F, H, Q, R)
-        model = cls(H, R, K, P, S, np.eye(F.shape[0]) - K @ H, K)
+        model = cls(H, R, K, P, S, K)
         return model._replace(jump_gain=model.jump_gain_of(Q_jump))
 
     def jump_gain_of(self, Q_extra: np.ndarray) -> np.ndarray:
@@ -323,7 +322,8 @@ class AdaptiveEstimator(EstimatorBase):
         self._nis_gate = {n: float(chi2.isf(design.outlier_probability, n)) for n in (2, 3)}
         # Ticks for the filter's slowest error mode to decay by e^-4 after an outlier or a
         # (re)start, during which its innovations still carry that transient.
-        rho = max(abs(np.linalg.eigvals(nominal.IKH @ self.F)))
+        IKH = np.eye(self.F.shape[0]) - nominal.gain @ nominal.H
+        rho = max(abs(np.linalg.eigvals(IKH @ self.F)))
         self._settle_ticks = math.ceil(4.0 / -math.log(rho))
         # Channels of the innovation: the encoders' mean and difference (and the accelerometer).
         mean_difference = np.array([[0.5, 0.5], [-0.5, 0.5]])
@@ -459,13 +459,11 @@ class AdaptiveEstimator(EstimatorBase):
         self._since_jump = self._settle_ticks  # ticks since the push last jumped
         self._after_slip = 0  # ticks to go before the speeds are the model's again
         self.push_jump = False
-        self.normalised_innovation = math.nan
         self._imu = _Imu()
         self._gravity_body = (0.0, 0.0)
         self._counts: tuple[int, int] | None = None
         self._v_enc = math.nan
         self._slip_ticks = 0
-        self.slip_statistics: tuple[float, float] = (math.nan, math.nan)
         self.innovation: tuple[float, ...] | None = None
 
     @property
@@ -514,7 +512,6 @@ class AdaptiveEstimator(EstimatorBase):
                 imu.bias += e_w / imu.bias_n
         self._counts = counts
         imu.gyro, imu.accel_x = inp.gyro_z, inp.accel_x
-        self.slip_statistics = (e_w, e_v)
         if failed:
             self._slip_ticks = self._hold_ticks + 1
         elif self._slip_ticks > 0:
@@ -550,7 +547,6 @@ class AdaptiveEstimator(EstimatorBase):
         # payload explains is no outlier.
         S = phi @ self.theta_covariance @ phi.T + model.innovation_covariance
         nis = float(nu @ np.linalg.solve(S, nu))
-        self.normalised_innovation = nis
         outlier = nis > self._nis_gate[len(nu)]
         # An outlier is a push that jumped: this tick takes the jump's gain, so that the push
         # estimate follows at once; at most once per settling time (the gain assumes a settled
