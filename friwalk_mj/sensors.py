@@ -191,7 +191,7 @@ class Sensors:
         self.accel_bias_y = (
             float(self._rng_y.normal(0.0, params.imu_accel_bias)) if params.imu_accel_bias else 0.0
         )
-        self._previous: tuple[float, float, float, float, float, float] | None = None
+        self._previous: tuple[float, float, float, float, float] | None = None
 
     def _specific_force(self, truth: GroundTruth) -> tuple[float, float]:
         """(f_x, f_y) [m/s^2] over the period that ends at ``truth`` (module docstring), noise
@@ -204,10 +204,10 @@ class Sensors:
         else:  # a level floor (the common case: no trigonometry per read)
             g_x = g_y = 0.0
         v, u, omega = truth.v, truth.lateral_slip, truth.omega
-        now = (v, u, omega, g_x, g_y, theta)
+        now = (v, u, omega, g_x, g_y)
         before = self._previous if self._previous is not None else now
         self._previous = now
-        v0, u0, omega0, g_x0, g_y0, _ = before
+        v0, u0, omega0, g_x0, g_y0 = before
         dt = self.dt
         f_x = (v - v0) / dt - 0.5 * (omega * u + omega0 * u0) - 0.5 * (g_x + g_x0)
         f_y = (u - u0) / dt + 0.5 * (omega * v + omega0 * v0) - 0.5 * (g_y + g_y0)
