@@ -218,11 +218,14 @@ def compare(
         summary["com_offset_m"] = make_plant(second).params.a
     summary["account"] = _account(a, b, labels, summary, scenario.control_period)
     if out is not None:
+        from friwalk_mj.runner import path_polyline
+
+        desired = path_polyline(first.path.build())
         write_json(out / "comparison.json", summary)
         write_text(out / "comparison.md", render_markdown(summary, a, b))
-        write_figure(out / "comparison.png", first, a, b, labels)
+        write_figure(out / "comparison.png", first, a, b, labels, dpos, desired)
         if record:
-            _record(out / "comparison.rrd", first, a, b, labels, n)
+            _record(out / "comparison.rrd", first, a, b, labels, (dpos, dtheta), desired)
     return Comparison(first=a, second=b, labels=labels, summary=summary)
 
 
@@ -235,19 +238,26 @@ def _differences(a: RunResult, b: RunResult, n: int) -> tuple[np.ndarray, np.nda
 
 
 def _record(
-    path: Path, scenario: Scenario, a: RunResult, b: RunResult, labels: tuple[str, str], n: int
+    path: Path,
+    scenario: Scenario,
+    a: RunResult,
+    b: RunResult,
+    labels: tuple[str, str],
+    differences: tuple[np.ndarray, np.ndarray],
+    desired: np.ndarray,
 ) -> None:
+    """comparison.rrd: both walkers, and their position and heading ``differences`` over the
+    common ticks (:func:`_differences`); ``desired``: the path's polyline."""
     from friwalk_mj.model import reference_model
     from friwalk_mj.recording import record_runs
-    from friwalk_mj.runner import path_polyline
 
-    dpos, dtheta = _differences(a, b, n)
-    t = a.series["t"][:n]
+    dpos, dtheta = differences
+    t = a.series["t"][: len(dpos)]
     record_runs(
         path,
         [(labels[0], a.series), (labels[1], b.series)],
         recording_id=f"{scenario.name}-seed{scenario.seed}-{labels[0]}-vs-{labels[1]}",
-        path_xy=path_polyline(scenario.path.build()),
+        path_xy=desired,
         T_d=scenario.guidance.T_d,
         model=reference_model(scenario.walker.scene),
         controller=scenario.controller,
@@ -256,17 +266,20 @@ def _record(
 
 
 def write_figure(
-    path: Path, scenario: Scenario, a: RunResult, b: RunResult, labels: tuple[str, str]
+    path: Path,
+    scenario: Scenario,
+    a: RunResult,
+    b: RunResult,
+    labels: tuple[str, str],
+    dpos: np.ndarray,
+    desired: np.ndarray,
 ) -> None:
-    """comparison.png: both travelled paths over the desired one, the lateral error, the speed,
-    the brake torques and the position difference over time."""
+    """comparison.png: both travelled paths over the ``desired`` one (its polyline), the
+    lateral error, the speed, the brake torques and the position difference ``dpos`` [m] over
+    the common ticks."""
     from matplotlib.figure import Figure  # no pyplot: no global backend, no GUI
 
-    from friwalk_mj.runner import path_polyline
-
-    desired = path_polyline(scenario.path.build())
-    n = min(len(a.series["t"]), len(b.series["t"]))
-    dpos, _ = _differences(a, b, n)
+    n = len(dpos)
     fig = Figure(figsize=(12, 9), layout="constrained")
     grid = fig.add_gridspec(3, 2)
     ax_path = fig.add_subplot(grid[0:2, 0])
