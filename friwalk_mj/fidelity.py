@@ -37,6 +37,12 @@ from friwalk_mj.sweep.spec import SweepError, SweepSpec, parse_grid
 
 PLANT_AXIS = ("plant", ("mujoco", "unicycle"))
 
+
+def _axes(spec: SweepSpec) -> list[tuple[str, tuple[str, ...]]]:
+    """The map's axes: the grid's (key, values) but the plant's, which pairs the runs."""
+    return [(key, tuple(values)) for key, values in spec.grid if key != PLANT_AXIS[0]]
+
+
 HELD = "held"
 """1 when the run finished (the walker stayed on its wheels to the end: it did not tip over and
 the physics did not fail), 0 when it was lost (the run failed)."""
@@ -144,7 +150,7 @@ def pair_rows(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[dict[str,
     """One row per grid point and seed: the axis values, ``<metric>:mujoco``,
     ``<metric>:unicycle`` and ``<metric>:delta`` (MuJoCo minus unicycle; None when either run
     has no value), ``status:<plant>`` and ``error:<plant>``."""
-    axes = [key for key, _ in spec.grid if key != PLANT_AXIS[0]]
+    axes = [key for key, _ in _axes(spec)]
     by_key: dict[tuple[Any, ...], dict[str, dict[str, Any]]] = {}
     for row in rows:
         key = (*(row[a] for a in axes), row["seed_index"])
@@ -179,7 +185,7 @@ def point_table(
     """Per grid point (in grid order): its axis values and, per metric, the medians over the
     seeds of MuJoCo, unicycle and the paired difference, and whether that difference departs
     beyond the metric's tolerance."""
-    axes = [key for key, _ in spec.grid if key != PLANT_AXIS[0]]
+    axes = [key for key, _ in _axes(spec)]
     points: dict[tuple[str, ...], list[dict[str, Any]]] = {}
     for pair in pairs:
         points.setdefault(tuple(pair[a] for a in axes), []).append(pair)
@@ -207,7 +213,7 @@ def _g(value: float | None) -> str:
 
 def render_markdown(spec: SweepSpec, pairs: Sequence[dict[str, Any]]) -> str:
     """fidelity.md: the tolerances, then per grid point each metric's medians and departures."""
-    axes = [key for key, _ in spec.grid if key != PLANT_AXIS[0]]
+    axes = [key for key, _ in _axes(spec)]
     lines = [
         f"# Fidelity map of {spec.scenario}: MuJoCo against the ideal unicycle",
         "",
@@ -254,7 +260,7 @@ def write_figure(spec: SweepSpec, pairs: Sequence[dict[str, Any]], path: Path) -
     the median (line) and the tolerance band about zero (shaded)."""
     from matplotlib.figure import Figure  # no pyplot: no global backend, no GUI
 
-    grid = [(key, values) for key, values in spec.grid if key != PLANT_AXIS[0]]
+    grid = _axes(spec)
     nrows, ncols = len(FIDELITY_METRICS), len(grid)
     fig = Figure(figsize=(max(7.0, 3.8 * ncols + 0.6), 2.3 * nrows + 0.6), layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False)
@@ -303,7 +309,7 @@ def run_fidelity(
     result = run_sweep(spec, out_dir, workers=workers, progress=progress, overwrite=overwrite)
     pairs = pair_rows(spec, result.rows)
     out = result.out_dir
-    axes = [key for key, _ in spec.grid if key != PLANT_AXIS[0]]
+    axes = [key for key, _ in _axes(spec)]
     header = [
         *axes,
         "seed_index",
