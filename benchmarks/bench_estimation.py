@@ -179,10 +179,15 @@ def run(quick: bool = False) -> list[Result]:
         counts = slip_counts(simulate(scenario).series)
         dry = [a + b for a, b in zip(dry, counts, strict=True)]
         dry_runs += 1
-    # (RMSE, RMSE from START) of the coupled filter that knows the walker, by condition.
+    # (RMSE, RMSE from START) of the coupled filter that knows the walker, by condition: on the
+    # nominal walker that is the on-board coupled filter, whose runs were made above.
+    on_board = figures["nominal", "coupled"]
     known = {
-        c: np.mean([known_payload_rmse((*CONDITIONS[c], f"seed={k}"), duration) for k in seeds], 0)
-        for c in ("nominal", "payload")
+        "nominal": (on_board["rmse"], on_board["rmse_after_start"]),
+        "payload": np.mean(
+            [known_payload_rmse((*CONDITIONS["payload"], f"seed={k}"), duration) for k in seeds],
+            0,
+        ),
     }
     print(
         f"[estimation] coupled filter on the true walker: RMSE {known['nominal'][0]:.4f} N m "
