@@ -531,26 +531,23 @@ class Recorder:
         self._rec = (
             stream if stream is not None else rr.RecordingStream(APP_ID, recording_id=recording_id)
         )
-        if stream is not None:
-            pass
-        elif spawn:
-            # rr.spawn searches PATH for the viewer; prefer the one installed beside this Python
-            # (an un-activated venv has it there but not on PATH).
-            viewer = Path(sys.executable).with_name("rerun")
-            rr.spawn(
-                port=VIEWER_PORT,
-                connect=False,
-                executable_path=str(viewer) if viewer.is_file() else None,
-                recording=self._rec,
-            )
-        if stream is not None:
-            pass
-        elif out_file is None:
-            self._rec.connect_grpc(VIEWER_URL)
-        elif spawn:
-            self._rec.set_sinks(rr.GrpcSink(VIEWER_URL), rr.FileSink(Path(out_file)))
-        else:
-            self._rec.save(Path(out_file))
+        if stream is None:  # its own stream: spawn the viewer if asked, then the sinks
+            if spawn:
+                # rr.spawn searches PATH for the viewer; prefer the one installed beside this
+                # Python (an un-activated venv has it there but not on PATH).
+                viewer = Path(sys.executable).with_name("rerun")
+                rr.spawn(
+                    port=VIEWER_PORT,
+                    connect=False,
+                    executable_path=str(viewer) if viewer.is_file() else None,
+                    recording=self._rec,
+                )
+            if out_file is None:
+                self._rec.connect_grpc(VIEWER_URL)
+            elif spawn:
+                self._rec.set_sinks(rr.GrpcSink(VIEWER_URL), rr.FileSink(Path(out_file)))
+            else:
+                self._rec.save(Path(out_file))
 
         log = self._log
         log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
