@@ -107,7 +107,6 @@ class _Wheels:
         self.dofs = tuple(int(m.jnt_dofadr[j]) for j in joints)
         left, right = d.joint(names.REAR_WHEEL_JOINT_LEFT), d.joint(names.REAR_WHEEL_JOINT_RIGHT)
         self.qpos = (left.qpos, right.qpos)
-        self.qvel = (left.qvel, right.qvel)
 
     def constraint_torques(self, rows: range, kind: int, ids: tuple[int, ...]) -> list[float]:
         """Forces of the constraint rows of ``kind`` on ``ids`` (wheel dofs or locks) [N m];
@@ -286,19 +285,23 @@ class MujocoPlant:
             ident(obj.mjOBJ_SITE, names.HANDLE_SITE_RIGHT),
         )
 
-        # Views into data (stable for the life of data), read with float(view[0]).
+        # Views into data (stable for the life of data).
         root = d.joint(names.ROOT_JOINT)
         self._root_qpos = root.qpos  # x, y, z, qw, qx, qy, qz (world)
         self._chassis_xmat = d.xmat[self._chassis]
-        self._root_qvel = root.qvel  # world linear velocity, then body-frame angular velocity
-        # The rear wheels' touch sensors (load_model adds them): their normal loads [N].
-        self._rear_loads = tuple(
-            d.sensor(name).data
-            for name in (names.REAR_LOAD_SENSOR_LEFT, names.REAR_LOAD_SENSOR_RIGHT)
-        )
-        self._swivels = tuple(
-            d.joint(name).qpos
+        # Addresses for truth(), which reads qpos, qvel and sensordata each as one list (a C
+        # call each, not a float() per value): the wheels', the casters' swivels and the rear
+        # wheels' touch sensors (load_model adds them: their normal loads [N]).
+        jnt = m.joint(names.ROOT_JOINT).id
+        self._root_q, self._root_v = int(m.jnt_qposadr[jnt]), int(m.jnt_dofadr[jnt])
+        self._wheel_q = tuple(int(m.jnt_qposadr[m.dof_jntid[dof]]) for dof in self._wheels.dofs)
+        self._swivel_q = tuple(
+            int(m.jnt_qposadr[m.joint(name).id])
             for name in (names.CASTER_SWIVEL_JOINT_LEFT, names.CASTER_SWIVEL_JOINT_RIGHT)
+        )
+        self._load_adr = tuple(
+            int(m.sensor_adr[m.sensor(name).id])
+            for name in (names.REAR_LOAD_SENSOR_LEFT, names.REAR_LOAD_SENSOR_RIGHT)
         )
         self._wrench = d.xfrc_applied[self._chassis]
         for site in self._handle_sites:
@@ -446,7 +449,8 @@ class MujocoPlant:
             raise InvalidParameter(f"n_steps must be >= 1, got {n_steps!r}")
         t_start = float(self._data.time)
         # The chassis rotation R from its quaternion (qpos is current; xmat lags a step).
-        _, _, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
+        q = self._root_q
+        _, _, _, qw, qx, qy, qz = self._data.qpos[q : q + 7].tolist()
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
         # The wrench about the chassis centre of mass: sum of F_w and (R arm) x F_w, F_w = R F_b.
         down = self._forces.down
@@ -515,17 +519,22 @@ class MujocoPlant:
         contacts at the start of the last physics step (``mj_contactForce``'s first row) [N].
         """
         d = self._data
-        x, y, _, qw, qx, qy, qz = (float(q) for q in self._root_qpos)
+        qpos, qvel = d.qpos.tolist(), d.qvel.tolist()
+        q, v = self._root_q, self._root_v
+        x, y, _, qw, qx, qy, qz = qpos[q : q + 7]
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
         theta = math.atan2(r10, r00)
         c, s = math.cos(theta), math.sin(theta)
-        v_x, v_y, v_z, w_x, w_y, w_z = (float(q) for q in self._root_qvel)
+        v_x, v_y, v_z, w_x, w_y, w_z = qvel[v : v + 6]
         omega = r20 * w_x + r21 * w_y + r22 * w_z
-        wheels = self._wheels
-        w_l, w_r = float(wheels.qvel[0][0]), float(wheels.qvel[1][0])
+        dof_l, dof_r = self._wheels.dofs
+        w_l, w_r = qvel[dof_l], qvel[dof_r]
         tau_b = self._actuation.torques(w_l, w_r)
         levels = self._driver.levels
-        loads = self._rear_loads
+        loads = d.sensordata.tolist()
+        load_l, load_r = self._load_adr
+        angle_l, angle_r = self._wheel_q
+        swivel_l, swivel_r = self._swivel_q
         # Contact slip of each rear wheel, in the chassis frame: the hub's velocity
         # v_b + w_b x p plus the wheel's (w_b + alpha' e_y) x (-r n), n = world z in the chassis
         # frame (the floor's normal), minus its normal part.
@@ -551,8 +560,8 @@ class MujocoPlant:
             pose=Pose(x, y, theta),
             v=c * v_x + s * v_y,
             omega=omega,
-            wheel_angle_left=float(wheels.qpos[0][0]),
-            wheel_angle_right=float(wheels.qpos[1][0]),
+            wheel_angle_left=qpos[angle_l],
+            wheel_angle_right=qpos[angle_r],
             wheel_speed_left=w_l,
             wheel_speed_right=w_r,
             tau_h_left=self._tau_h[0],
@@ -564,8 +573,8 @@ class MujocoPlant:
             lateral_slip=-s * v_x + c * v_y,
             slip_left=slips[0],
             slip_right=slips[1],
-            caster_swivel_left=float(self._swivels[0][0]),
-            caster_swivel_right=float(self._swivels[1][0]),
-            rear_load_left=float(loads[0][0]),
-            rear_load_right=float(loads[1][0]),
+            caster_swivel_left=qpos[swivel_l],
+            caster_swivel_right=qpos[swivel_r],
+            rear_load_left=loads[load_l],
+            rear_load_right=loads[load_r],
         )
