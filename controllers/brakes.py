@@ -38,6 +38,7 @@ resolution as rest.
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
@@ -202,8 +203,22 @@ class BrakeModel(ABC):
         )
         return _columns(rows, 2)  # type: ignore[return-value]
 
+    @classmethod
+    def torque_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        level: np.ndarray,
+        wheel_speed: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`torque` of N brakes of this class on (N,) arrays (default: one by one)."""
+        rows = zip(
+            brakes, level.tolist(), wheel_speed.tolist(), speed_resolution.tolist(), strict=True
+        )
+        return np.array([b.torque(lv, w, res) for b, lv, w, res in rows], dtype=float)
 
-BATCH_FORMS = ("acting_speeds_batch", "allocate_batch", "levels_batch")
+
+BATCH_FORMS = ("acting_speeds_batch", "allocate_batch", "levels_batch", "torque_batch")
 """The vectorised forms a brake class defines beside its scalar methods."""
 
 
@@ -211,8 +226,35 @@ def batch_kind(brake: BrakeModel) -> type[BrakeModel]:
     """The class whose ``*_batch`` forms compute for ``brake``: its own class if that defines
     them itself (all three), else :class:`BrakeModel` (brake by brake through the scalar
     methods, which a subclass may have changed)."""
-    kind = type(brake)
+    return _batch_kind(type(brake))
+
+
+@functools.cache
+def _batch_kind(kind: type[BrakeModel]) -> type[BrakeModel]:
+    # Once per class: the vectorised forms call this for every brake of every call.
     return kind if all(name in vars(kind) for name in BATCH_FORMS) else BrakeModel
+
+
+def torques_batch(
+    brakes: Sequence[BrakeModel],
+    level: np.ndarray,
+    wheel_speed: np.ndarray,
+    speed_resolution: np.ndarray,
+) -> np.ndarray:
+    """Each brake's :meth:`BrakeModel.torque` on its elements of the (N,) arrays, brakes of
+    any classes mixed (each class's ``torque_batch`` on its own)."""
+    kinds = [batch_kind(brake) for brake in brakes]
+    if all(kind is kinds[0] for kind in kinds):
+        return kinds[0].torque_batch(brakes, level, wheel_speed, speed_resolution)
+    out = np.empty(len(brakes))
+    groups: dict[type[BrakeModel], list[int]] = {}
+    for j, kind in enumerate(kinds):
+        groups.setdefault(kind, []).append(j)
+    for kind, members in groups.items():
+        g = np.array(members)
+        group = [brakes[j] for j in members]
+        out[g] = kind.torque_batch(group, level[g], wheel_speed[g], speed_resolution[g])
+    return out
 
 
 def _brake_by_brake(
@@ -363,6 +405,17 @@ class ViscousBrake(BrakeModel):
         b_r = _coefficients(tau_right, wheel_speed_right, b_max, speed_resolution)
         level_l, level_r = b_l / b_max, b_r / b_max
         return np.where(level_l < 1.0, level_l, 1.0), np.where(level_r < 1.0, level_r, 1.0)
+
+    @classmethod
+    def torque_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        level: np.ndarray,
+        wheel_speed: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`torque` for N brakes."""
+        return -level * _field(brakes, "b_max") * wheel_speed
 
     @classmethod
     def from_spec(cls, spec: BrakeSpec, b_max: float) -> ViscousBrake:
@@ -562,6 +615,22 @@ class FrictionBrake(BrakeModel):
             _friction_levels(tau_left, wheel_speed_left, t_max, speed_resolution),
             _friction_levels(tau_right, wheel_speed_right, t_max, speed_resolution),
         )
+
+    @classmethod
+    def torque_batch(
+        cls,
+        brakes: Sequence[BrakeModel],
+        level: np.ndarray,
+        wheel_speed: np.ndarray,
+        speed_resolution: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`torque` for N brakes."""
+        with np.errstate(all="ignore"):
+            ramp = wheel_speed / speed_resolution
+        ramp = np.where(ramp > 1.0, 1.0, np.where(ramp < -1.0, -1.0, ramp))
+        step = np.where(wheel_speed == 0.0, 0.0, np.copysign(1.0, wheel_speed))
+        sign = np.where(speed_resolution > 0.0, ramp, step)
+        return -level * _field(brakes, "torque_max") * sign
 
     @classmethod
     def from_spec(cls, spec: BrakeSpec, b_max: float) -> FrictionBrake:

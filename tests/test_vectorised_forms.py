@@ -110,7 +110,11 @@ def test_the_brake_models_vectorised_forms_equal_their_scalar_methods(kind: type
     acting = kind.acting_speeds_batch(group, w_l, w_r, tau_h_l, tau_h_r, res)
     allocated = kind.allocate_batch(group, w_l, w_r, request, gamma, res)
     levels = kind.levels_batch(group, tau_l, tau_r, w_l, w_r, res)
+    level = rng.choice([0.0, 1.0, 0.5, -0.0], n)
+    level[:50] = rng.uniform(0.0, 1.0, 50)
+    torques = kind.torque_batch(group, level, w_l, res)
     for i, b in enumerate(group):
+        assert _bits(b.torque(float(level[i]), float(w_l[i]), float(res[i]))) == _bits(torques[i])
         f = float
         _equal(b.acting_speeds(f(w_l[i]), f(w_r[i]), f(tau_h_l[i]), f(tau_h_r[i]), f(res[i])),
                acting, i)  # fmt: skip
@@ -128,7 +132,7 @@ def test_the_brake_models_vectorised_forms_equal_their_scalar_methods(kind: type
         assert str(batch_error.value) == str(scalar_error.value)
 
 
-def test_a_brake_subclass_gets_its_parents_vectorised_forms_only_if_it_defines_all_three() -> None:
+def test_a_brake_subclass_gets_its_parents_vectorised_forms_only_if_it_defines_them_all() -> None:
     class Halved(FrictionBrake):
         def levels(self, *args: float) -> tuple[float, float]:  # type: ignore[override]
             left, right = super().levels(*args)  # type: ignore[arg-type]
@@ -212,7 +216,10 @@ def test_the_vectorised_forms_use_no_numpy_transcendental_function_and_no_power(
         for fn in ast.walk(tree):
             if not isinstance(fn, ast.FunctionDef):
                 continue
-            if not (fn.name.endswith("_batch") or fn.name in {"_law", "_guidance_batch"}):
+            if not (
+                fn.name.endswith("_batch")
+                or fn.name in {"_law", "_guidance_batch", "_rates", "_moving"}
+            ):
                 continue
             for node in ast.walk(fn):
                 if (
