@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
+
 import numpy as np
 
-from friwalk_mj.controllers.brakes import BrakeModel
+from friwalk_mj.controllers.brakes import BrakeModel, torques_batch
 from friwalk_mj.controllers.estimation.base import (
     Estimate,
     EstimatorBase,
@@ -36,6 +39,13 @@ class CoupledEstimator(EstimatorBase):
     """
 
     kind = "coupled"
+    batch_from: ClassVar[int | None] = None
+    """Never in the batched engine: inside the loop (``bench_batch``'s
+    ``batch.estimator_stage_us``) a ``step_batch`` call cost 8.3 and 7.3 us per walker at
+    N = 32 and 128 against 6.5 and 7.6 us for the scalar steps; gathering the states and
+    inputs and handing them back costs what the arithmetic saves (alone 2.0 and 1.1 us,
+    ``batch.estimator_arithmetic_us``). The form stays, tested to the bit, for a caller (or an
+    engine) that keeps the walkers' states in arrays."""
 
     def __init__(
         self,
@@ -48,6 +58,8 @@ class CoupledEstimator(EstimatorBase):
         self._M_inv = np.linalg.inv(walker.wheel_mass_matrix)
         self._M_inv_list = self._M_inv.tolist()
         self._mar = walker.m_body * walker.a * walker.r
+        (m00, m01), (m10, m11) = self._M_inv_list
+        self._constants = (walker.r, walker.d, self._mar, walker.b_w, m00, m01, m10, m11)
         F, G, Q = coupled_model(walker, dt, params.torque_rate_density)
         H = np.zeros((2, 6))
         H[0, 0] = H[1, 1] = 1.0
@@ -67,17 +79,13 @@ class CoupledEstimator(EstimatorBase):
         self, s_l: float, s_r: float, tau_l: float, tau_r: float, lv_l: float, lv_r: float
     ) -> tuple[float, float, float, float]:
         """(alpha_l'', alpha_r'') and the input torques (brake + centre-of-mass term) at speeds s."""
-        w = self.walker
-        r, d = w.r, w.d
-        v, omega = 0.5 * r * (s_l + s_r), r * (s_r - s_l) / d
-        c = self._mar * omega
         res = self.speed_resolution
-        u_l = self.brake.torque(lv_l, s_l, res) + c * (0.5 * omega + v / d)
-        u_r = self.brake.torque(lv_r, s_r, res) + c * (0.5 * omega - v / d)
-        f_l = tau_l + u_l - w.b_w * s_l
-        f_r = tau_r + u_r - w.b_w * s_r
-        (m00, m01), (m10, m11) = self._M_inv_list
-        return m00 * f_l + m01 * f_r, m10 * f_l + m11 * f_r, u_l, u_r
+        brake = self.brake
+
+        def torque(level: float, speed: float) -> float:
+            return brake.torque(level, speed, res)
+
+        return _rates(self._constants, torque, s_l, s_r, tau_l, tau_r, lv_l, lv_r)
 
     def step(self, inp: EstimatorInput) -> Estimate:
         check_levels(inp)
@@ -100,3 +108,117 @@ class CoupledEstimator(EstimatorBase):
         self._x = x = y[:6]
         self.innovation = tuple(y[6:])
         return Estimate(x[2], x[3], x[4], x[5])
+
+    @classmethod
+    def step_batch(
+        cls, estimators: Sequence[CoupledEstimator], inputs: Sequence[EstimatorInput]
+    ) -> list[Estimate]:
+        """:meth:`step` of N estimators at once, each on its own input: the same estimates and
+        states, to the bit. The input torques of every moving walker in (N,) arrays (the brake
+        models by class, ``torques_batch``), the filter steps as one stacked product of each
+        walker's own ``W`` (the product of one walker's matrix and vector, as in :meth:`step`);
+        walkers on the holding brake take :meth:`step`. Every input is checked before any
+        state changes."""
+        for inp in inputs:
+            check_levels(inp)
+        out: list[Estimate | None] = [None] * len(estimators)
+        moving = [k for k, inp in enumerate(inputs) if not inp.hold]
+        for k, inp in enumerate(inputs):
+            if inp.hold:
+                out[k] = estimators[k].step(inp)
+        if moving:
+            for k, estimate in zip(moving, cls._moving(estimators, inputs, moving), strict=True):
+                out[k] = estimate
+        return out  # type: ignore[return-value]
+
+    @classmethod
+    def _moving(
+        cls,
+        estimators: Sequence[CoupledEstimator],
+        inputs: Sequence[EstimatorInput],
+        moving: list[int],
+    ) -> list[Estimate]:
+        group = [estimators[k] for k in moving]
+        taken = [inputs[k] for k in moving]
+        for e, inp in zip(group, taken, strict=True):
+            if e._origin is None:
+                e._origin = (inp.counts_left, inp.counts_right)
+        # The counts' differences in integers, as step takes them (exact below 2^53).
+        rows = [
+            (
+                inp.counts_left - e._origin[0],  # type: ignore[index]
+                inp.counts_right - e._origin[1],  # type: ignore[index]
+                inp.level_left,
+                inp.level_right,
+                e.params.encoder_resolution,
+                0.5 * e.dt,
+                e.speed_resolution,
+                *e._constants,
+                *e._x,
+            )
+            for e, inp in zip(group, taken, strict=True)
+        ]
+        n_l, n_r, lv_l, lv_r, q, h, res, *rest = np.array(rows, dtype=float).T
+        constants, x = rest[:8], rest[8:]
+        brakes = [e.brake for e in group]
+
+        def torque(level: np.ndarray, speed: np.ndarray) -> np.ndarray:
+            return torques_batch(brakes, level, speed, res)
+
+        W = np.stack([e._W for e in group])
+        ys = filter_batch(constants, W, torque, x, (n_l * q, n_r * q), (lv_l, lv_r), h).tolist()
+        estimates = []
+        for e, y in zip(group, ys, strict=True):
+            e._x = y[:6]
+            e.innovation = tuple(y[6:])
+            estimates.append(Estimate(y[2], y[3], y[4], y[5]))
+        return estimates
+
+
+def filter_batch(
+    constants: Sequence[np.ndarray],
+    W: np.ndarray,
+    torque: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    x: Sequence[np.ndarray],
+    z: tuple[np.ndarray, np.ndarray],
+    levels: tuple[np.ndarray, np.ndarray],
+    h: np.ndarray,
+) -> np.ndarray:
+    """The arithmetic of N moving walkers' filter steps on arrays: (N, 8), each row the
+    walker's new state (6) then its innovation (2). ``constants``: as :func:`_rates`, (N,)
+    each; ``W``: (N, 8, 10), each walker's fused update; ``x``: the six state components,
+    (N,) each; ``z``: the encoder angles [rad]; ``levels``: the held brake levels; ``h``: half
+    the period [s]. What :meth:`CoupledEstimator.step_batch` computes between gathering the
+    walkers' states and handing them back."""
+    lv_l, lv_r = levels
+    a_l, a_r, _, _ = _rates(constants, torque, x[2], x[3], x[4], x[5], lv_l, lv_r)
+    _, _, u_l, u_r = _rates(
+        constants, torque, x[2] + h * a_l, x[3] + h * a_r, x[4], x[5], lv_l, lv_r
+    )
+    vectors = np.stack([*x, u_l, u_r, *z], axis=1)[:, :, None]
+    return np.matmul(W, vectors)[:, :, 0]
+
+
+def _rates(
+    constants: Sequence[Any],
+    torque: Callable[[Any, Any], Any],
+    s_l: Any,
+    s_r: Any,
+    tau_l: Any,
+    tau_r: Any,
+    lv_l: Any,
+    lv_r: Any,
+) -> tuple[Any, Any, Any, Any]:
+    """(alpha_l'', alpha_r'', u_l, u_r) at wheel speeds s [rad/s] and person's torques tau
+    [N m] with the brakes at levels lv: the input torques u = brake torque + m_body a r omega
+    (omega/2 +- v/d) [N m] and M^-1 (tau + u - b_w s). Floats for one walker or (N,) arrays
+    for N (``constants``: r, d, m_body a r, b_w and M^-1 row by row, each a float or an
+    array; ``torque(level, speed)``: the brake's torque), the same operations in both."""
+    r, d, mar, b_w, m00, m01, m10, m11 = constants
+    v, omega = 0.5 * r * (s_l + s_r), r * (s_r - s_l) / d
+    c = mar * omega
+    u_l = torque(lv_l, s_l) + c * (0.5 * omega + v / d)
+    u_r = torque(lv_r, s_r) + c * (0.5 * omega - v / d)
+    f_l = tau_l + u_l - b_w * s_l
+    f_r = tau_r + u_r - b_w * s_r
+    return m00 * f_l + m01 * f_r, m10 * f_l + m11 * f_r, u_l, u_r
