@@ -223,12 +223,13 @@ def _pieces() -> list[tuple[str, Any, str]]:
     from friwalk_mj.people.person import Person
 
     return [
-        ("observe", loop.LoopRun, "observe"),
+        ("observe", batch_loop, "_observe"),
         ("  truth", mujoco_plant.MujocoPlant, "truth"),
         ("  person", Person, "step"),
         ("  sensors", sensors.Sensors, "read"),
-        ("  onboard_observe", onboard.Onboard, "observe"),
+        ("  estimators", batch_loop, "_estimate"),
         ("    estimator", CoupledEstimator, "step"),
+        ("  onboard_observe", onboard.Onboard, "observe_estimate"),
         ("    monitor", onboard, "monitor_step"),
         ("controller", batch_loop, "_decide"),
         ("act", loop.LoopRun, "act"),
@@ -239,22 +240,23 @@ def _pieces() -> list[tuple[str, Any, str]]:
 
 
 def tick_pieces(
-    n: int, ticks: int, paper_batch_from: int | None = None
+    n: int, ticks: int, batch_from: dict[type, int] | None = None
 ) -> tuple[float, dict[str, float]]:
     """(wall time per walker-tick [us], {piece: inclusive time per walker-tick [us]}) of one
     ``run_loops`` over ``n`` loops, each piece's method wrapped with a clock meanwhile
-    (``paper_batch_from``: the paper controller's ``batch_from`` meanwhile, default its own)."""
+    (``batch_from``: classes' ``batch_from`` meanwhile, default their own)."""
     from friwalk_mj.assembly import make_loop
     from friwalk_mj.batch.loop import run_loops
-    from friwalk_mj.controllers.guidance import PaperController
 
-    if paper_batch_from is not None:
-        own = PaperController.batch_from
-        PaperController.batch_from = paper_batch_from
+    if batch_from:
+        owns = {cls: cls.__dict__["batch_from"] for cls in batch_from}
+        for cls, value in batch_from.items():
+            cls.batch_from = value  # type: ignore[attr-defined]
         try:
             return tick_pieces(n, ticks)
         finally:
-            PaperController.batch_from = own
+            for cls, value in owns.items():
+                cls.batch_from = value  # type: ignore[attr-defined]
 
     spent = dict.fromkeys((name for name, _, _ in _pieces()), 0.0)
     originals = []
@@ -335,6 +337,67 @@ def sweep_time(out: str, batch: int, quick: bool) -> float:
 SWEEP_BATCH = 16
 
 
+def coupled_estimator(n: int, ticks: int) -> tuple[float, float, float]:
+    """(scalar, vectorised, arithmetic) coupled estimator per walker-tick [us] for ``n``
+    paper-cooperative estimators on the same encoder readings: ``step`` one by one,
+    ``step_batch`` (gathering the states and handing them back), and its array arithmetic
+    alone (``filter_batch`` on arrays gathered once: what an engine that kept every walker's
+    state in arrays would pay), on twin estimators."""
+    import copy
+
+    import numpy as np
+
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.controllers.brakes import torques_batch
+    from friwalk_mj.controllers.estimation import EstimatorInput
+    from friwalk_mj.controllers.estimation.coupled import CoupledEstimator, filter_batch
+
+    loops = [make_loop(s) for s in _scenarios(n, ticks)]
+    scalar = [
+        e for e in (loop.onboard.estimator for loop in loops) if isinstance(e, CoupledEstimator)
+    ]
+    if len(scalar) != n:
+        raise RuntimeError("the estimator benchmark needs coupled estimators")
+    vector = [copy.deepcopy(e) for e in scalar]
+    rng = np.random.default_rng(0)
+    q = scalar[0].params.encoder_resolution
+    rows = []
+    for tick in range(ticks):  # wheels at about 6 rad/s with different levels
+        angles = 6.0 * 0.01 * tick + rng.normal(0.0, 1e-3, (n, 2))
+        held = rng.uniform(0.0, 0.5, (n, 2))
+        rows.append([EstimatorInput(int(a / q), int(b / q), c, d)
+                     for (a, b), (c, d) in zip(angles.tolist(), held.tolist(), strict=True)])  # fmt: skip
+    brakes = [e.brake for e in scalar]
+    res = np.array([e.speed_resolution for e in scalar])
+    constants = [np.array(c) for c in zip(*(e._constants for e in scalar), strict=True)]
+    W = np.stack([e._W for e in scalar])
+    h = np.array([0.5 * e.dt for e in scalar])
+    x = [np.zeros(n) for _ in range(6)]
+    z = (np.zeros(n), np.zeros(n))
+    levels = (np.full(n, 0.2), np.full(n, 0.3))
+
+    def torque(level: Any, speed: Any) -> Any:
+        return torques_batch(brakes, level, speed, res)
+
+    with gc_paused():
+        start = time.perf_counter()
+        for row in rows:
+            for e, inp in zip(scalar, row, strict=True):
+                e.step(inp)
+        alone = time.perf_counter() - start
+        start = time.perf_counter()
+        for row in rows:
+            CoupledEstimator.step_batch(vector, row)
+        batched = time.perf_counter() - start
+        start = time.perf_counter()
+        for _ in rows:
+            y = filter_batch(constants, W, torque, x, z, levels, h)
+            x = list(y[:, :6].T)
+        core = time.perf_counter() - start
+    walker_ticks = n * ticks
+    return tuple(t / walker_ticks * 1e6 for t in (alone, batched, core))  # type: ignore[return-value]
+
+
 def run(quick: bool = False) -> list[Result]:
     results: list[Result] = []
     sizes = QUICK_SIZES if quick else SIZES
@@ -379,14 +442,28 @@ def run(quick: bool = False) -> list[Result]:
     results.append(report("batch.tick_us.n32", total, "us", note))
     for name, value in pieces.items():
         results.append(report(f"batch.tick_us.n32.{name.strip()}", value, "us"))
+    from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
+    from friwalk_mj.controllers.guidance import PaperController
+
+    stages = (
+        ("controller", "controller", PaperController),
+        ("estimator", "  estimators", CoupledEstimator),
+    )
     for n in PAPER_SIZES:
         ticks = max(20, (400 if quick else 6400) // n)
-        scalar = tick_pieces(n, ticks, paper_batch_from=n + 1)[1]["controller"]
-        vectorised = tick_pieces(n, ticks, paper_batch_from=1)[1]["controller"]
-        print(f"the controller stage in the loop at N = {n}, per walker-tick: scalar steps "
-              f"{scalar:.1f} us, step_batch {vectorised:.1f} us", flush=True)  # fmt: skip
-        note = f"scalar steps {scalar:.1f} us (the paper's batch_from decides between them)"
-        results.append(report(f"batch.controller_stage_us.n{n}", vectorised, "us", note))
+        for stage, piece, cls in stages:
+            scalar = tick_pieces(n, ticks, {cls: n + 1})[1][piece]
+            vectorised = tick_pieces(n, ticks, {cls: 1})[1][piece]
+            print(f"the {stage} stage in the loop at N = {n}, per walker-tick: scalar steps "
+                  f"{scalar:.1f} us, step_batch {vectorised:.1f} us", flush=True)  # fmt: skip
+            note = f"scalar steps {scalar:.1f} us ({cls.__name__}.batch_from decides)"
+            results.append(report(f"batch.{stage}_stage_us.n{n}", vectorised, "us", note))
+    for n in PAPER_SIZES:
+        alone, batched, core = coupled_estimator(n, max(20, (400 if quick else 6400) // n))
+        print(f"coupled estimator per walker-tick at N = {n}: step {alone:.2f} us, step_batch "
+              f"{batched:.2f} us, its array arithmetic alone {core:.2f} us", flush=True)  # fmt: skip
+        note = f"scalar step {alone:.2f} us, step_batch {batched:.2f} us"
+        results.append(report(f"batch.estimator_arithmetic_us.n{n}", core, "us", note))
     per_walker = memory_per_walker(8 if quick else 32)
     print(f"memory per walker: {per_walker:.1f} MB", flush=True)
     note = f"RSS, {8 if quick else 32} walkers more, fresh processes"

@@ -30,7 +30,7 @@ from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person
 from friwalk_mj.plant import Plant, Pose, substeps
 from friwalk_mj.records import DIAGNOSTIC_PREFIX, SERIES_KEYS, TickRecord
-from friwalk_mj.sensors import Sensors
+from friwalk_mj.sensors import Measurement, Sensors
 
 # Ticks per block sent to the metrics and the sinks: 5 s of simulated time, cheap to send
 # (columns) and small enough that a run that dies leaves nearly all of its recording behind.
@@ -64,6 +64,17 @@ class RunAborted(RuntimeError):
     def __reduce__(self) -> tuple[type[RunAborted], tuple[str, BaseException, RunResult]]:
         # Rebuilt from its three arguments in another process (a pool's worker raised it).
         return (type(self), (self.status, self.cause, self.result))
+
+
+class Sensed(NamedTuple):
+    """One tick's readings for the on-board computer (``Onboard.observe``'s arguments): the
+    fault-injected measurement, whether the encoders and the localisation gave a reading, and
+    the plant's truth for the oracle estimator."""
+
+    measured: Measurement
+    encoder_valid: bool
+    pose_valid: bool
+    oracle: TruthSample
 
 
 class BlockSink(Protocol):
@@ -251,7 +262,13 @@ class LoopRun:
         self._wall_start = time.perf_counter()
 
     def observe(self) -> Observation:
-        """The first half of the next tick: the controller's observation."""
+        """The first half of the next tick: the controller's observation (:meth:`sense`, then
+        the on-board computer's ``observe``)."""
+        return self.loop.onboard.observe(*self.sense())
+
+    def sense(self) -> Sensed:
+        """The hardware's part of :meth:`observe`: the plant's state read, the person's push
+        applied, the sensors read (through the faults); what the on-board computer gets."""
         loop = self.loop
         plant, faults = loop.plant, loop.faults
         self._truth = truth = plant.truth()
@@ -262,7 +279,7 @@ class LoopRun:
         )
         measured, encoder_valid, pose_valid = faults.measurement(loop.sensors.read(truth))
         oracle = TruthSample(truth.wheel_speed_left, truth.wheel_speed_right, *tau_h)
-        return loop.onboard.observe(measured, encoder_valid, pose_valid, oracle)
+        return Sensed(measured, encoder_valid, pose_valid, oracle)
 
     def act(self, obs: Observation, out: object, integrate: bool = True) -> None:
         """The second half of the tick :meth:`observe` began: a controller's output ``out`` for

@@ -13,7 +13,7 @@ import math
 from collections.abc import Mapping
 from typing import NamedTuple
 
-from friwalk_mj.controllers.estimation import Estimate, Estimator, TruthSample
+from friwalk_mj.controllers.estimation import Estimate, Estimator, EstimatorInput, TruthSample
 from friwalk_mj.controllers.interface import (
     Controller,
     ControllerContext,
@@ -139,16 +139,46 @@ class Onboard:
     ) -> Observation:
         """The first half of a tick: estimation and monitoring on this tick's (fault-injected)
         measurements; returns the controller's observation. ``oracle`` is the plant's truth for
-        the oracle estimator only."""
-        ctx = self._context
+        the oracle estimator only. It is :meth:`estimator_input`, the estimator's step and
+        :meth:`observe_estimate` (a batched engine steps many walkers' estimators between the
+        two: ``friwalk_mj.batch``)."""
+        inp = self.estimator_input(measured, encoder_valid, oracle)
+        estimate = None if inp is None else self._estimator.step(inp)
+        return self.observe_estimate(measured, encoder_valid, pose_valid, estimate)
+
+    @property
+    def estimator(self) -> Estimator:
+        """The run's estimator (what :meth:`observe` steps on :meth:`estimator_input`)."""
+        return self._estimator
+
+    def estimator_input(
+        self, measured: Measurement, encoder_valid: bool, oracle: TruthSample
+    ) -> EstimatorInput | None:
+        """The estimator's input this tick, or None without a valid encoder reading (the last
+        estimate then stands, and the filter starts again at the next reading); restarts the
+        estimator at the first reading after a fault."""
         feedback = (measured.brake_level_left, measured.brake_level_right)
         held, self._feedback = self._lag.held(self._feedback, feedback), feedback
-        if encoder_valid:
-            if self._restart:
-                self._estimator.reset()
-                self._restart = False
-            inp = estimator_input(measured, self._command.hold, truth=oracle, levels=held)
-            estimate = self._estimator.step(inp)
+        if not encoder_valid:
+            return None
+        if self._restart:
+            self._estimator.reset()
+            self._restart = False
+        return estimator_input(measured, self._command.hold, truth=oracle, levels=held)
+
+    def observe_estimate(
+        self,
+        measured: Measurement,
+        encoder_valid: bool,
+        pose_valid: bool,
+        estimate: Estimate | None,
+    ) -> Observation:
+        """The rest of :meth:`observe` once the estimator has stepped on what
+        :meth:`estimator_input` gave (``estimate``; None when that was None): the monitor,
+        then the controller's observation."""
+        ctx = self._context
+        feedback = self._feedback
+        if estimate is not None:
             self._last_estimate = estimate
         else:
             estimate, self._restart = self._last_estimate, True

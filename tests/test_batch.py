@@ -457,3 +457,61 @@ def test_a_class_whose_vectorised_form_never_pays_runs_its_scalar_steps(
         sizes = _counting_step_batch(monkeypatch, cls)
         assert_agree([dataclasses.replace(base, controller=name, seed=k) for k in range(8)])
         assert sizes == [], name
+
+
+def test_the_vectorised_coupled_estimator_in_the_loop_gives_the_scalar_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With its threshold lowered to 1, every registered scenario and randomised walkers on the
+    coupled estimator go through CoupledEstimator.step_batch in the loop (encoder faults, whose
+    walkers leave the estimator stage, and holds included): the runs are the scalar runs."""
+    from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
+
+    monkeypatch.setattr(CoupledEstimator, "batch_from", 1)
+    sizes: list[int] = []
+    original = CoupledEstimator.step_batch.__func__  # type: ignore[attr-defined]
+
+    def counted(klass: Any, estimators: Any, inputs: Any) -> Any:
+        sizes.append(len(estimators))
+        return original(klass, estimators, inputs)
+
+    monkeypatch.setattr(CoupledEstimator, "step_batch", classmethod(counted))
+    runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
+    runs += [dataclasses.replace(r, estimator="coupled") for r in random_runs(6, 6, 2.0)]
+    assert_agree(runs)
+    assert len(sizes) > 100 and max(sizes) >= 15
+
+
+def test_a_failing_vectorised_estimator_falls_back_to_per_walker_steps(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """When step_batch raises, each walker takes its scalar step: a walker whose estimator
+    fails (the second one's, from its 51st step) fails alone, the others run as alone."""
+    from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
+
+    def broken_batch(cls: Any, estimators: Any, inputs: Any) -> Any:
+        raise RuntimeError("vectorised form broken")
+
+    monkeypatch.setattr(CoupledEstimator, "batch_from", 1)
+    monkeypatch.setattr(CoupledEstimator, "step_batch", classmethod(broken_batch))
+    base = dataclasses.replace(_short(scenarios.get("s-curve"), 1.0), plant="unicycle")
+    runs = [dataclasses.replace(base, seed=k) for k in range(3)]
+    loops = [make_loop(s) for s in runs]
+    estimator = loops[1].onboard.estimator
+    scalar_step, calls = estimator.step, [0]
+
+    def failing(inp: Any) -> Any:
+        calls[0] += 1
+        if calls[0] > 50:
+            raise ValueError("estimator broken")
+        return scalar_step(inp)
+
+    monkeypatch.setattr(estimator, "step", failing)
+    outcomes = run_loops(loops)
+    assert isinstance(outcomes[1], RunAborted) and outcomes[1].status == "failed"
+    assert "estimator broken" in str(outcomes[1].cause)
+    assert len(outcomes[1].result.series["t"]) == 50
+    for k in (0, 2):
+        outcome = outcomes[k]
+        assert isinstance(outcome, RunResult)
+        assert not differences(simulate(runs[k]), outcome)

@@ -31,17 +31,18 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from friwalk_mj.batch.physics import PlantSet
+from friwalk_mj.controllers.estimation import EstimatorInput
 from friwalk_mj.controllers.interface import (
     BatchAction,
     BatchObservation,
     Observation,
     batch_from,
-    batch_step,
 )
 from friwalk_mj.loop import (
     BlockSink,
     ClosedLoop,
     RunResult,
+    Sensed,
 )
 
 BatchStep = Callable[[Sequence[Any], BatchObservation], BatchAction]
@@ -65,47 +66,125 @@ class _Walker:
         return self.run.finish(self.aborted, self.wall)
 
 
-def _decide(
-    walkers: Sequence[_Walker], observed: Sequence[tuple[int, Observation]]
+def _grouped(
+    walkers: Sequence[_Walker],
+    members: Sequence[tuple[int, Any]],
+    owner: Callable[[_Walker], object],
+    scalar: Callable[[_Walker, Any], object],
+    vectorised: Callable[[Callable[..., Any], list[Any], list[Any]], Sequence[object]],
 ) -> dict[int, object]:
-    """The controller stage: each observed walker's controller output, or the exception its
-    scalar ``Onboard.decide`` raises. Controllers of a class with ``step_batch`` go in one call
-    per class when they are at least the class's ``batch_from``; should that call raise
-    (leaving every state as it was), those walkers run their scalar step one by one, so that the
-    walker whose controller fails fails alone. Each walker's wall time gets its share of the
-    calls it was in."""
+    """A stage of the tick over ``members`` (walker index, input): each walker's output, or
+    the exception its ``scalar`` step raised. The objects (``owner`` of each walker: its
+    controller, its estimator) of a class with the vectorised form ``step_batch`` go in one
+    ``vectorised(step_batch, objects, inputs)`` call per class when they are at least the
+    class's ``batch_from``; should that call raise (leaving every state as it was), those
+    walkers take their ``scalar`` steps one by one, so that the walker whose step fails fails
+    alone. Each walker's wall time gets its share of the calls it was in."""
     outs: dict[int, object] = {}
-    groups: dict[BatchStep | None, list[tuple[int, Observation]]] = {}
-    for i, obs in observed:
-        groups.setdefault(batch_step(walkers[i].loop.onboard.controller), []).append((i, obs))
-    for batched, members in groups.items():
-        controllers = [walkers[i].loop.onboard.controller for i, _ in members]
-        fewest = None if batched is None else batch_from(controllers[0])
-        if batched is None or fewest is None or len(members) < fewest:
-            for i, obs in members:  # no vectorised form, or too few walkers to pay for it
-                outs[i] = _scalar_decide(walkers[i], obs)
+    groups: dict[Callable[..., Any] | None, list[tuple[int, Any]]] = {}
+    for i, payload in members:
+        form = getattr(type(owner(walkers[i])), "step_batch", None)
+        groups.setdefault(form if callable(form) else None, []).append((i, payload))
+    for batched, group in groups.items():
+        objects = [owner(walkers[i]) for i, _ in group]
+        fewest = None if batched is None else batch_from(objects[0])
+        if batched is None or fewest is None or len(group) < fewest:
+            for i, payload in group:  # no vectorised form, or too few walkers to pay for it
+                outs[i] = _scalar(walkers[i], scalar, payload)
             continue
         start = time.perf_counter()
         try:
-            actions = batched(controllers, BatchObservation.stack([obs for _, obs in members]))
-            outs.update(zip((i for i, _ in members), actions.actions(), strict=True))
+            results = vectorised(batched, objects, [payload for _, payload in group])
+            outs.update(zip((i for i, _ in group), results, strict=True))
         except Exception:
-            for i, obs in members:
-                outs[i] = _scalar_decide(walkers[i], obs)
-        share = (time.perf_counter() - start) / len(members)
-        for i, _ in members:
+            for i, payload in group:
+                outs[i] = _scalar(walkers[i], scalar, payload)
+        share = (time.perf_counter() - start) / len(group)
+        for i, _ in group:
             walkers[i].wall += share
     return outs
 
 
-def _scalar_decide(walker: _Walker, obs: Observation) -> object:
+def _scalar(walker: _Walker, step: Callable[[_Walker, Any], object], payload: Any) -> object:
     start = time.perf_counter()
     try:
-        out: object = walker.loop.onboard.decide(obs)
+        out = step(walker, payload)
     except Exception as error:
         out = error
     walker.wall += time.perf_counter() - start
     return out
+
+
+def _decide(
+    walkers: Sequence[_Walker], observed: Sequence[tuple[int, Observation]]
+) -> dict[int, object]:
+    """The controller stage (:func:`_grouped`): each observed walker's controller output, or
+    the exception its ``Onboard.decide`` raises."""
+
+    def vectorised(step: BatchStep, controllers: list[Any], obs: list[Any]) -> list[object]:
+        return list(step(controllers, BatchObservation.stack(obs)).actions())
+
+    return _grouped(
+        walkers,
+        observed,
+        lambda w: w.loop.onboard.controller,
+        lambda w, obs: w.loop.onboard.decide(obs),
+        vectorised,
+    )
+
+
+def _estimate(
+    walkers: Sequence[_Walker], inputs: Sequence[tuple[int, EstimatorInput]]
+) -> dict[int, object]:
+    """The estimator stage (:func:`_grouped`): each walker's estimate, or the exception its
+    estimator's ``step`` raises."""
+    return _grouped(
+        walkers,
+        inputs,
+        lambda w: w.loop.onboard.estimator,
+        lambda w, inp: w.loop.onboard.estimator.step(inp),
+        lambda step, estimators, taken: step(estimators, taken),
+    )
+
+
+def _observe(walkers: Sequence[_Walker], active: Sequence[int]) -> list[tuple[int, Observation]]:
+    """The observation stage of the walkers ``active``: the hardware (``LoopRun.sense``) and
+    the estimator's input per walker, the estimators (:func:`_estimate`), the rest of the
+    on-board observation (``Onboard.observe_estimate``) per walker. Those that fail are marked
+    so (``aborted``) and left out."""
+    sensed: list[tuple[int, Sensed]] = []
+    inputs: list[tuple[int, EstimatorInput]] = []
+    for i in active:
+        w = walkers[i]
+        start = time.perf_counter()
+        try:
+            reading = w.run.sense()
+            inp = w.loop.onboard.estimator_input(
+                reading.measured, reading.encoder_valid, reading.oracle
+            )
+            sensed.append((i, reading))
+            if inp is not None:
+                inputs.append((i, inp))
+        except Exception as error:
+            w.aborted = ("failed", error)
+        w.wall += time.perf_counter() - start
+    estimates = _estimate(walkers, inputs)
+    observed: list[tuple[int, Observation]] = []
+    for i, reading in sensed:
+        w = walkers[i]
+        estimate: Any = estimates.get(i)  # an Estimate, None (no reading) or the step's error
+        if isinstance(estimate, Exception):
+            w.aborted = ("failed", estimate)
+            continue
+        start = time.perf_counter()
+        measured, encoder_valid, pose_valid, _ = reading
+        try:
+            obs = w.loop.onboard.observe_estimate(measured, encoder_valid, pose_valid, estimate)
+            observed.append((i, obs))
+        except Exception as error:
+            w.aborted = ("failed", error)
+        w.wall += time.perf_counter() - start
+    return observed
 
 
 def run_loops(
@@ -148,19 +227,12 @@ def run_loops(
         while active:
             if should_stop is not None and should_stop():
                 raise KeyboardInterrupt("stop requested")
-            observed: list[tuple[int, Observation]] = []
             for i in active:
-                w = walkers[i]
-                if w.run.done:
+                if walkers[i].run.done:
                     end(i)
-                    continue
-                start = time.perf_counter()
-                try:
-                    observed.append((i, w.run.observe()))
-                except Exception as error:
-                    w.aborted = ("failed", error)
-                w.wall += time.perf_counter() - start
-                if w.aborted is not None:
+            observed = _observe(walkers, [i for i in active if outcomes[i] is None])
+            for i in active:
+                if outcomes[i] is None and walkers[i].aborted is not None:
                     end(i)
             outs = _decide(walkers, observed)
             stepping: list[int] = []
