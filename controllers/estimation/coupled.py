@@ -39,13 +39,13 @@ class CoupledEstimator(EstimatorBase):
     """
 
     kind = "coupled"
-    batch_from: ClassVar[int | None] = None
-    """Never in the batched engine: inside the loop (``bench_batch``'s
-    ``batch.estimator_stage_us``) a ``step_batch`` call cost 8.3 and 7.3 us per walker at
-    N = 32 and 128 against 6.5 and 7.6 us for the scalar steps; gathering the states and
-    inputs and handing them back costs what the arithmetic saves (alone 2.0 and 1.1 us,
-    ``batch.estimator_arithmetic_us``). The form stays, tested to the bit, for a caller (or an
-    engine) that keeps the walkers' states in arrays."""
+    batch_from: ClassVar[int | None] = 64
+    """Inside the loop (``bench_batch``'s ``batch.estimator_stage_us``) a ``step_batch`` call
+    cost 17.9, 8.2 and 6.9 us per walker at N = 8, 32 and 128 against 8.5, 7.1 and 7.7 us for
+    the scalar steps: a fixed ~55 us per call (some 40 array operations) and ~6.5 us per
+    walker, paying from about 60 walkers. Most of the per-walker part is gathering the states
+    and inputs into arrays and handing them back: the arithmetic alone on arrays already
+    gathered cost 2.5 and 1.2 us per walker at N = 32 and 128 (``batch.estimator_arithmetic_us``)."""
 
     def __init__(
         self,

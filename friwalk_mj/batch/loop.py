@@ -13,14 +13,19 @@ controller, a sink) is that run's failure only, as ``ClosedLoop.run`` would repo
 ``RunAborted("failed", ...)`` with the partial result. ``should_stop`` and Ctrl-C interrupt
 every walker still running (``RunAborted("interrupted", ...)``).
 
-The tick is the scalar loop's own code in stages, each over all walkers still running: the
-observation (``LoopRun.observe``: person, sensors, faults, estimator, monitor, per walker); the
-controllers (:func:`_decide`: in one ``step_batch`` call per controller class that has the
-vectorised form, ``controllers.interface.BatchController``; every other controller, a user's
-scalar one say, by its own ``step`` per walker); the command, record and completion
-(``LoopRun.act(..., integrate=False)``, per walker); the physics (one batched call). The
-integration is all that is taken out of the scalar tick, so the batched run is the scalar run: ``tests/test_batch.py`` checks
-every metric to 1e-9 relative and every per-tick series to 1e-9 absolute on every registered
+The tick is the scalar loop's own code in stages, each over all walkers still running
+(:func:`_observe`, :func:`_decide`, the command, the physics): the hardware (``LoopRun.sense``:
+plant truth, person, sensors, faults) and the estimator's input, per walker; the estimators
+(:func:`_estimate`); the rest of the on-board observation (``Onboard.observe_estimate``:
+monitor, the controller's view), per walker; the controllers (:func:`_decide`); the command,
+record and completion (``LoopRun.act(..., integrate=False)``, per walker); the physics (one
+batched call). The estimators and the controllers go by class (:func:`_grouped`): a class with
+the vectorised form ``step_batch`` (``controllers.interface.BatchController``,
+``CoupledEstimator.step_batch``) in one call for its walkers when they are at least its
+``batch_from``; every other one, a user's scalar controller say, by its own ``step`` per
+walker. The integration is all that is taken out of the scalar tick, so the batched run is the
+scalar run: ``tests/test_batch.py`` checks every metric to 1e-9 relative and every per-tick
+series to 1e-9 absolute on every registered
 scenario and on randomised ones (measured: identical to the bit).
 """
 
