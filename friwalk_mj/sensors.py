@@ -177,6 +177,9 @@ class Sensors:
         self._rng = rng
         self._q = params.encoder_resolution
         self._n = params.encoder_noise
+        # U(-n, n) as Generator.uniform draws it, low + (high - low) u, from one random() call:
+        # the same value (tests/test_sensors.py), a third of uniform()'s call cost.
+        self._dither = (-self._n, self._n - -self._n)
         self._gravity = (float(gravity[0]), float(gravity[1]))
         self.accel_bias = (
             float(rng.normal(0.0, params.imu_accel_bias)) if params.imu_accel_bias else 0.0
@@ -215,7 +218,8 @@ class Sensors:
 
     def _counts(self, angle: float) -> int:
         if self._n > 0.0:
-            angle += self._rng.uniform(-self._n, self._n)
+            low, width = self._dither
+            angle += low + width * self._rng.random()
         return math.floor(angle / self._q + 0.5)
 
     def read(self, truth: GroundTruth) -> Measurement:

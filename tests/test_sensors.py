@@ -214,3 +214,23 @@ def test_estimator_input_carries_the_brake_feedback_and_the_hold() -> None:
     assert inp == EstimatorInput(12, -3, 0.25, 1.0, True, "t", 0.1, -0.4, 0.02)
     released = estimator_input(m, False)
     assert released == EstimatorInput(12, -3, 0.25, 1.0, False, None, 0.1, -0.4, 0.02)
+
+
+def test_the_encoder_dither_is_the_generators_uniform_draw() -> None:
+    """The dither u ~ U(-n, n) of each count is what ``Generator.uniform(-n, n)`` draws from
+    the sensors' stream, draw for draw (the seeded contract): the counts of 2000 reads equal
+    those made with uniform() itself."""
+    params = SensorParams(encoder_noise_deg=0.37, imu_accel_noise=0.0, imu_gyro_noise=0.0)
+    sensors = Sensors(params, np.random.default_rng(11), 0.01)
+    reference = np.random.default_rng(11)
+    reference.spawn(1)  # as Sensors does for the leftward accelerometer axis
+    q, n = params.encoder_resolution, params.encoder_noise
+    for angle in np.random.default_rng(12).uniform(-30.0, 30.0, 2000).tolist():
+        m = sensors.read(_truth(angle, -angle))
+        want = [math.floor((a + reference.uniform(-n, n)) / q + 0.5) for a in (angle, -angle)]
+        assert [m.encoder_counts_left, m.encoder_counts_right] == want
+    # The identity the sensors rely on, to the bit (the floor above would hide a last bit).
+    for width in (n, 1e-9, 3.7, 1e3):
+        a, b = np.random.default_rng(13), np.random.default_rng(13)
+        drawn = [a.uniform(-width, width) for _ in range(5000)]
+        assert drawn == [-width + (width - -width) * b.random() for _ in range(5000)]
