@@ -12,10 +12,11 @@ A brake model tells the guidance and the estimators everything they need about t
 - ``time_constant``: the actuator lag, a first-order response of the applied level to the
   commanded one (0: instantaneous, the paper's brake).
 
-``acting_speeds_batch``, ``allocate_batch`` and ``levels_batch`` are those three for N walkers'
-brakes of one class on (N,) arrays (the vectorised paper controller's): brake by brake by
-default, and for the two kinds here the same operations on arrays, equal to the scalar forms
-element by element to the bit (tests/test_paper_batch.py). A class's own vectorised forms serve
+``acting_speeds_batch``, ``allocate_batch``, ``levels_batch`` and ``torque_batch`` are the
+first three and ``torque`` for N walkers' brakes of one class on (N,) arrays (the vectorised
+paper controller's and coupled estimator's): brake by brake by default, and for the two kinds
+here the same operations on arrays, equal to the scalar forms element by element to the bit
+(tests/test_vectorised_forms.py); :func:`by_kind` runs brakes of mixed classes. A class's own vectorised forms serve
 only that class (:func:`batch_kind`): a subclass that changes a scalar method gets the
 brake-by-brake ones unless it defines its own.
 
@@ -41,9 +42,9 @@ from __future__ import annotations
 import functools
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -224,7 +225,7 @@ BATCH_FORMS = ("acting_speeds_batch", "allocate_batch", "levels_batch", "torque_
 
 def batch_kind(brake: BrakeModel) -> type[BrakeModel]:
     """The class whose ``*_batch`` forms compute for ``brake``: its own class if that defines
-    them itself (all three), else :class:`BrakeModel` (brake by brake through the scalar
+    them itself (all of :data:`BATCH_FORMS`), else :class:`BrakeModel` (brake by brake through the scalar
     methods, which a subclass may have changed)."""
     return _batch_kind(type(brake))
 
@@ -235,6 +236,31 @@ def _batch_kind(kind: type[BrakeModel]) -> type[BrakeModel]:
     return kind if all(name in vars(kind) for name in BATCH_FORMS) else BrakeModel
 
 
+def by_kind(
+    brakes: Sequence[BrakeModel],
+    compute: Callable[..., tuple[np.ndarray, ...]],
+    *columns: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """``compute(kind, brakes, *columns)`` for N brakes of any classes mixed: each batch kind
+    (:func:`batch_kind`) on its own brakes and its elements of the (N,) ``columns``, the
+    outputs ((N,) arrays) put back in the brakes' order."""
+    kinds = [batch_kind(brake) for brake in brakes]
+    if all(kind is kinds[0] for kind in kinds):
+        return compute(kinds[0], brakes, *columns)
+    groups: dict[type[BrakeModel], list[int]] = {}
+    for j, kind in enumerate(kinds):
+        groups.setdefault(kind, []).append(j)
+    out: list[np.ndarray] = []
+    for kind, members in groups.items():
+        g = np.array(members)
+        parts = compute(kind, [brakes[j] for j in members], *(column[g] for column in columns))
+        if not out:
+            out = [np.empty(len(brakes), dtype=part.dtype) for part in parts]
+        for whole, part in zip(out, parts, strict=True):
+            whole[g] = part
+    return tuple(out)
+
+
 def torques_batch(
     brakes: Sequence[BrakeModel],
     level: np.ndarray,
@@ -242,19 +268,12 @@ def torques_batch(
     speed_resolution: np.ndarray,
 ) -> np.ndarray:
     """Each brake's :meth:`BrakeModel.torque` on its elements of the (N,) arrays, brakes of
-    any classes mixed (each class's ``torque_batch`` on its own)."""
-    kinds = [batch_kind(brake) for brake in brakes]
-    if all(kind is kinds[0] for kind in kinds):
-        return kinds[0].torque_batch(brakes, level, wheel_speed, speed_resolution)
-    out = np.empty(len(brakes))
-    groups: dict[type[BrakeModel], list[int]] = {}
-    for j, kind in enumerate(kinds):
-        groups.setdefault(kind, []).append(j)
-    for kind, members in groups.items():
-        g = np.array(members)
-        group = [brakes[j] for j in members]
-        out[g] = kind.torque_batch(group, level[g], wheel_speed[g], speed_resolution[g])
-    return out
+    any classes mixed (:func:`by_kind`)."""
+
+    def torques(kind: type[BrakeModel], group: Sequence[BrakeModel], *args: np.ndarray) -> Any:
+        return (kind.torque_batch(group, *args),)
+
+    return by_kind(brakes, torques, level, wheel_speed, speed_resolution)[0]
 
 
 def _brake_by_brake(

@@ -33,7 +33,7 @@ from typing import ClassVar, Literal, NamedTuple
 import numpy as np
 
 from friwalk_mj.controllers.allocation import rocb_factor, rocb_factor_batch
-from friwalk_mj.controllers.brakes import BrakeModel, batch_kind
+from friwalk_mj.controllers.brakes import BrakeModel, by_kind
 from friwalk_mj.controllers.following import (
     FollowingGains,
     FollowingInputs,
@@ -486,24 +486,9 @@ def _guidance_batch(
     f = rocb_factor_batch(law.l, law.theta_tilde, const[_T_D])
     request = f * difference
     brakes = [c.context.brake for c in controllers]
-    kinds = [batch_kind(brake) for brake in brakes]
-    if all(kind is kinds[0] for kind in kinds):
-        feasible, level_l, level_r = _brake_batch(
-            kinds[0], brakes, w_l, w_r, tau_h_l, tau_h_r, request, const[_GAMMA], resolution
-        )
-    else:
-        feasible = np.empty(len(brakes), dtype=bool)
-        level_l, level_r = np.empty_like(w_l), np.empty_like(w_r)
-        groups: dict[type[BrakeModel], list[int]] = {}
-        for j, kind in enumerate(kinds):
-            groups.setdefault(kind, []).append(j)
-        for kind, members in groups.items():
-            g = np.array(members)
-            group = [brakes[j] for j in members]
-            feasible[g], level_l[g], level_r[g] = _brake_batch(
-                kind, group, w_l[g], w_r[g], tau_h_l[g], tau_h_r[g], request[g],
-                const[_GAMMA, g], resolution[g],
-            )  # fmt: skip
+    feasible, level_l, level_r = by_kind(
+        brakes, _brake_batch, w_l, w_r, tau_h_l, tau_h_r, request, const[_GAMMA], resolution
+    )
     moving = np.abs(v) >= r * resolution
     stop = (const[_STOP] != 0.0) & (t >= hold_until) & (t >= release_until) & ~feasible & moving
     if stop.any():

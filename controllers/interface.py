@@ -203,12 +203,12 @@ class BatchController(Protocol):
     ) -> BatchAction: ...
 
 
-def batch_step(
-    controller: object,
-) -> Callable[[Sequence[Any], BatchObservation], BatchAction] | None:
-    """The vectorised ``step_batch`` of the controller's class, or None (scalar only)."""
-    step = getattr(type(controller), "step_batch", None)
-    return step if callable(step) else None
+def batch_step(obj: object) -> Callable[..., Any] | None:
+    """The vectorised ``step_batch`` of the object's class (a controller's, an estimator's, a
+    person's), or None: scalar only, or this object not (its ``batchable`` False: a person
+    whose perception errors or gait the vectorised form does not compute)."""
+    step = getattr(type(obj), "step_batch", None)
+    return step if callable(step) and getattr(obj, "batchable", True) else None
 
 
 def batch_from(controller: object) -> int | None:

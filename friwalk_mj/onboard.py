@@ -98,7 +98,8 @@ class Onboard:
         self._estimator = estimator
         self._monitor_params = monitor
         self._controller = controller
-        batch_from(controller)  # a bad batch_from fails the run here, not a batch's tick
+        for part in (controller, estimator):  # a bad batch_from fails the run here, not a tick
+            batch_from(part)
         self._monitor = initial_monitor_state()
         self._last_estimate = Estimate(0.0, 0.0, 0.0, 0.0)
         self._restart = False
@@ -174,11 +175,13 @@ class Onboard:
         estimate: Estimate | None,
     ) -> Observation:
         """The rest of :meth:`observe` once the estimator has stepped on what
-        :meth:`estimator_input` gave (``estimate``; None when that was None): the monitor,
-        then the controller's observation."""
+        :meth:`estimator_input` gave (``estimate``; None without a valid encoder reading, when
+        the last estimate stands): the monitor, then the controller's observation."""
         ctx = self._context
         feedback = self._feedback
-        if estimate is not None:
+        if encoder_valid:
+            if estimate is None:
+                raise ValueError("an encoder reading came but the estimator gave no estimate")
             self._last_estimate = estimate
         else:
             estimate, self._restart = self._last_estimate, True

@@ -82,12 +82,37 @@ def test_the_vectorised_coupled_estimator_equals_its_scalar_steps_to_the_bit() -
 
 
 def test_a_bad_level_fails_the_vectorised_step_before_any_state_changes() -> None:
+    """A walker on the holding brake, one moving and one with a NaN level: nothing is written
+    (no origin taken, no state moved), fresh estimators and stepped ones alike."""
     rng = np.random.default_rng(8)
-    estimators = [_estimator(rng, k) for k in range(3)]
-    good = EstimatorInput(10, 12, 0.2, 0.3)
-    CoupledEstimator.step_batch(estimators, [good] * 3)
-    before = [(list(e._x), e.innovation, e._origin) for e in estimators]
+    hold, good = EstimatorInput(10, 12, 1.0, 1.0, hold=True), EstimatorInput(10, 12, 0.2, 0.3)
     bad = EstimatorInput(20, 22, 0.2, float("nan"))
-    with pytest.raises(InvalidParameter, match="brake levels must lie in"):
-        CoupledEstimator.step_batch(estimators, [good, good, bad])
+    fresh = [_estimator(rng, k) for k in range(3)]
+    stepped = [_estimator(rng, k) for k in range(3)]
+    CoupledEstimator.step_batch(stepped, [good] * 3)
+    CoupledEstimator.step_batch(stepped, [EstimatorInput(40, 45, 0.1, 0.1)] * 3)
+    for estimators in (fresh, stepped):
+        before = [(list(e._x), e.innovation, e._origin) for e in estimators]
+        with pytest.raises(InvalidParameter, match="brake levels must lie in"):
+            CoupledEstimator.step_batch(estimators, [hold, good, bad])
+        assert [(list(e._x), e.innovation, e._origin) for e in estimators] == before
+
+
+def test_a_brake_that_raises_fails_the_vectorised_step_before_any_state_changes() -> None:
+    """A brake model whose torque raises (a user's, say): the moving walkers' arithmetic fails
+    before anything is written, the held walker's step included."""
+
+    class Broken(ViscousBrake):
+        def torque(self, level: float, wheel_speed: float, speed_resolution: float) -> float:
+            raise RuntimeError("brake model broken")
+
+    rng = np.random.default_rng(9)
+    estimators = [_estimator(rng, 0), _estimator(rng, 1)]
+    walker = estimators[1].walker
+    estimators[1] = CoupledEstimator(walker, 0.01, EstimatorParams(), Broken(b_max=walker.b_max))
+    before = [(list(e._x), e.innovation, e._origin) for e in estimators]
+    with pytest.raises(RuntimeError, match="brake model broken"):
+        CoupledEstimator.step_batch(
+            estimators, [EstimatorInput(5, 6, 1.0, 1.0, hold=True), EstimatorInput(5, 6, 0.2, 0.2)]
+        )
     assert [(list(e._x), e.innovation, e._origin) for e in estimators] == before

@@ -110,11 +110,16 @@ def test_the_brake_models_vectorised_forms_equal_their_scalar_methods(kind: type
     acting = kind.acting_speeds_batch(group, w_l, w_r, tau_h_l, tau_h_r, res)
     allocated = kind.allocate_batch(group, w_l, w_r, request, gamma, res)
     levels = kind.levels_batch(group, tau_l, tau_r, w_l, w_r, res)
-    level = rng.choice([0.0, 1.0, 0.5, -0.0], n)
-    level[:50] = rng.uniform(0.0, 1.0, 50)
-    torques = kind.torque_batch(group, level, w_l, res)
-    for i, b in enumerate(group):
-        assert _bits(b.torque(float(level[i]), float(w_l[i]), float(res[i]))) == _bits(torques[i])
+    # The torque: every special speed at every resolution (0 takes the sign's other branch).
+    speeds = np.array([*SPECIAL, 1e-4, -1e-4, 2e-3, -0.5, 3.0])
+    grid_w, grid_res, grid_level = (
+        a.ravel() for a in np.meshgrid(speeds, [0.0, 1e-3, 0.02], [0.0, -0.0, 0.4, 1.0])
+    )
+    grid_group = [group[i % n] for i in range(len(grid_w))]
+    torques = kind.torque_batch(grid_group, grid_level, grid_w, grid_res)
+    for i, b in enumerate(grid_group):
+        scalar = b.torque(float(grid_level[i]), float(grid_w[i]), float(grid_res[i]))
+        assert _bits(scalar) == _bits(torques[i]), (grid_level[i], grid_w[i], grid_res[i])
         f = float
         _equal(b.acting_speeds(f(w_l[i]), f(w_r[i]), f(tau_h_l[i]), f(tau_h_r[i]), f(res[i])),
                acting, i)  # fmt: skip

@@ -117,37 +117,40 @@ class CoupledEstimator(EstimatorBase):
         states, to the bit. The input torques of every moving walker in (N,) arrays (the brake
         models by class, ``torques_batch``), the filter steps as one stacked product of each
         walker's own ``W`` (the product of one walker's matrix and vector, as in :meth:`step`);
-        walkers on the holding brake take :meth:`step`. Every input is checked before any
+        walkers on the holding brake take :meth:`step` (which cannot fail once the inputs are
+        checked). Every input is checked, and every moving walker's step computed, before any
         state changes."""
         for inp in inputs:
             check_levels(inp)
         out: list[Estimate | None] = [None] * len(estimators)
         moving = [k for k, inp in enumerate(inputs) if not inp.hold]
+        if moving:
+            group = [estimators[k] for k in moving]
+            taken = [inputs[k] for k in moving]
+            origins, ys = cls._moving(group, taken)
+            for k, e, origin, y in zip(moving, group, origins, ys, strict=True):
+                e._origin, e._x, e.innovation = origin, y[:6], tuple(y[6:])
+                out[k] = Estimate(y[2], y[3], y[4], y[5])
         for k, inp in enumerate(inputs):
             if inp.hold:
                 out[k] = estimators[k].step(inp)
-        if moving:
-            for k, estimate in zip(moving, cls._moving(estimators, inputs, moving), strict=True):
-                out[k] = estimate
         return out  # type: ignore[return-value]
 
-    @classmethod
+    @staticmethod
     def _moving(
-        cls,
-        estimators: Sequence[CoupledEstimator],
-        inputs: Sequence[EstimatorInput],
-        moving: list[int],
-    ) -> list[Estimate]:
-        group = [estimators[k] for k in moving]
-        taken = [inputs[k] for k in moving]
-        for e, inp in zip(group, taken, strict=True):
-            if e._origin is None:
-                e._origin = (inp.counts_left, inp.counts_right)
+        group: Sequence[CoupledEstimator], taken: Sequence[EstimatorInput]
+    ) -> tuple[list[tuple[int, int]], list[list[float]]]:
+        """The moving walkers' origins (the first reading's counts) and their new states and
+        innovations (rows of 8), nothing written."""
+        origins = [
+            e._origin if e._origin is not None else (inp.counts_left, inp.counts_right)
+            for e, inp in zip(group, taken, strict=True)
+        ]
         # The counts' differences in integers, as step takes them (exact below 2^53).
         rows = [
             (
-                inp.counts_left - e._origin[0],  # type: ignore[index]
-                inp.counts_right - e._origin[1],  # type: ignore[index]
+                inp.counts_left - origin[0],
+                inp.counts_right - origin[1],
                 inp.level_left,
                 inp.level_right,
                 e.params.encoder_resolution,
@@ -156,7 +159,7 @@ class CoupledEstimator(EstimatorBase):
                 *e._constants,
                 *e._x,
             )
-            for e, inp in zip(group, taken, strict=True)
+            for e, inp, origin in zip(group, taken, origins, strict=True)
         ]
         n_l, n_r, lv_l, lv_r, q, h, res, *rest = np.array(rows, dtype=float).T
         constants, x = rest[:8], rest[8:]
@@ -166,13 +169,8 @@ class CoupledEstimator(EstimatorBase):
             return torques_batch(brakes, level, speed, res)
 
         W = np.stack([e._W for e in group])
-        ys = filter_batch(constants, W, torque, x, (n_l * q, n_r * q), (lv_l, lv_r), h).tolist()
-        estimates = []
-        for e, y in zip(group, ys, strict=True):
-            e._x = y[:6]
-            e.innovation = tuple(y[6:])
-            estimates.append(Estimate(y[2], y[3], y[4], y[5]))
-        return estimates
+        y = filter_batch(constants, W, torque, x, (n_l * q, n_r * q), (lv_l, lv_r), h)
+        return origins, y.tolist()
 
 
 def filter_batch(
