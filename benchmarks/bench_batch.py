@@ -225,7 +225,8 @@ def _pieces() -> list[tuple[str, Any, str]]:
     return [
         ("observe", batch_loop, "_observe"),
         ("  truth", mujoco_plant.MujocoPlant, "truth"),
-        ("  person", Person, "step"),
+        ("  people", batch_loop, "_push"),
+        ("    person", Person, "step"),
         ("  sensors", sensors.Sensors, "read"),
         ("  estimators", batch_loop, "_estimate"),
         ("    estimator", CoupledEstimator, "step"),
@@ -239,6 +240,9 @@ def _pieces() -> list[tuple[str, Any, str]]:
     ]
 
 
+_INHERITED = object()
+
+
 def tick_pieces(
     n: int, ticks: int, batch_from: dict[type, int] | None = None
 ) -> tuple[float, dict[str, float]]:
@@ -249,14 +253,17 @@ def tick_pieces(
     from friwalk_mj.batch.loop import run_loops
 
     if batch_from:
-        owns = {cls: cls.__dict__["batch_from"] for cls in batch_from}
+        owns = {cls: cls.__dict__.get("batch_from", _INHERITED) for cls in batch_from}
         for cls, value in batch_from.items():
             cls.batch_from = value  # type: ignore[attr-defined]
         try:
             return tick_pieces(n, ticks)
         finally:
-            for cls, value in owns.items():
-                cls.batch_from = value  # type: ignore[attr-defined]
+            for cls, own in owns.items():
+                if own is _INHERITED:
+                    del cls.batch_from  # type: ignore[attr-defined]
+                else:
+                    cls.batch_from = own  # type: ignore[attr-defined]
 
     spent = dict.fromkeys((name for name, _, _ in _pieces()), 0.0)
     originals = []
@@ -341,14 +348,15 @@ def coupled_estimator(n: int, ticks: int) -> tuple[float, float, float]:
     """(scalar, vectorised, arithmetic) coupled estimator per walker-tick [us] for ``n``
     paper-cooperative estimators on the same encoder readings: ``step`` one by one,
     ``step_batch`` (gathering the states and handing them back), and its array arithmetic
-    alone (``filter_batch`` on arrays gathered once: what an engine that kept every walker's
-    state in arrays would pay), on twin estimators."""
+    alone (``filter_batch`` on arrays gathered once; the brake torque's per-brake gain still
+    read at each call: an upper bound of what an engine that kept every walker's state in
+    arrays would pay), on twin estimators."""
     import copy
 
     import numpy as np
 
     from friwalk_mj.assembly import make_loop
-    from friwalk_mj.controllers.brakes import torques_batch
+    from friwalk_mj.controllers.brakes import batch_kind
     from friwalk_mj.controllers.estimation import EstimatorInput
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator, filter_batch
 
@@ -376,8 +384,12 @@ def coupled_estimator(n: int, ticks: int) -> tuple[float, float, float]:
     z = (np.zeros(n), np.zeros(n))
     levels = (np.full(n, 0.2), np.full(n, 0.3))
 
+    kind = batch_kind(brakes[0])  # one kind here: no per-brake look-up in the arithmetic
+    if any(batch_kind(b) is not kind for b in brakes):
+        raise RuntimeError("the estimator benchmark needs one brake kind")
+
     def torque(level: Any, speed: Any) -> Any:
-        return torques_batch(brakes, level, speed, res)
+        return kind.torque_batch(brakes, level, speed, res)
 
     with gc_paused():
         start = time.perf_counter()
@@ -444,10 +456,12 @@ def run(quick: bool = False) -> list[Result]:
         results.append(report(f"batch.tick_us.n32.{name.strip()}", value, "us"))
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
+    from friwalk_mj.people.person import Person
 
     stages = (
         ("controller", "controller", PaperController),
         ("estimator", "  estimators", CoupledEstimator),
+        ("person", "  people", Person),
     )
     for n in PAPER_SIZES:
         ticks = max(20, (400 if quick else 6400) // n)

@@ -7,6 +7,7 @@ wheel angles positive when the wheel rolls forward.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -136,11 +137,17 @@ def wheel_torques_to_handle_forces(
     forces at y_h = +-h, Q_l = F_l (r/2 + h r/d) + F_r (r/2 - h r/d) and symmetrically for Q_r.
     The 2x2 system is singular only when h = 0 (one handle on the centre line).
     """
-    r, d, h = params.r, params.d, params.handle_y
-    a, b = r / 2 + h * r / d, r / 2 - h * r / d
-    det = a * a - b * b
+    a, b, det = handle_matrix(params.r, params.d, params.handle_y)
     if abs(det) < 1e-12:
         raise InvalidParameter("handle_y = 0: forward handle forces cannot steer the walker")
     f_l = (a * tau_left - b * tau_right) / det
     f_r = (a * tau_right - b * tau_left) / det
     return (f_l, 0.0), (f_r, 0.0)
+
+
+def handle_matrix(r: Any, d: Any, h: Any) -> tuple[Any, Any, Any]:
+    """(a, b, a^2 - b^2) of the forward handle forces' map onto the wheel torques,
+    a = r/2 + h r/d and b = r/2 - h r/d (:func:`wheel_torques_to_handle_forces`), for floats or
+    for (N,) arrays of walkers' r, d and handle_y [m]."""
+    a, b = r / 2 + h * r / d, r / 2 - h * r / d
+    return a, b, a * a - b * b

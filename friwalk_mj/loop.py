@@ -21,14 +21,14 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from friwalk_mj.controllers.estimation import TruthSample
-from friwalk_mj.controllers.interface import ControllerError, Observation
+from friwalk_mj.controllers.interface import ControllerError, Observation, batch_from
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.walker import handle_forces_to_wheel_torques
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.metrics import Metrics, MetricsAccumulator
 from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person
-from friwalk_mj.plant import Plant, Pose, substeps
+from friwalk_mj.plant import GroundTruth, HandleForces, Plant, Pose, substeps
 from friwalk_mj.records import DIAGNOSTIC_PREFIX, SERIES_KEYS, TickRecord
 from friwalk_mj.sensors import Measurement, Sensors
 
@@ -187,6 +187,7 @@ class ClosedLoop:
         self.dt, self.duration, self.goal_tolerance = control_period, duration, goal_tolerance
         self.T_d, self.injected = T_d, dict(injected)
         self.substeps = substeps(control_period, plant.physics_step)
+        batch_from(person)  # a bad batch_from fails the run here, not a batched tick
 
     def start(self, sinks: Sequence[BlockSink] = (), *, keep_series: bool = True) -> LoopRun:
         """A run of this loop from its initial pose, to be made tick by tick (:class:`LoopRun`)."""
@@ -267,12 +268,23 @@ class LoopRun:
         return self.loop.onboard.observe(*self.sense())
 
     def sense(self) -> Sensed:
-        """The hardware's part of :meth:`observe`: the plant's state read, the person's push
-        applied, the sensors read (through the faults); what the on-board computer gets."""
+        """The hardware's part of :meth:`observe`: the plant's state read (:meth:`read_truth`),
+        the person's push on it applied and the sensors read, through the faults
+        (:meth:`sense_pushed`); what the on-board computer gets."""
+        return self.sense_pushed(self.loop.person.step(self.read_truth()))
+
+    def read_truth(self) -> GroundTruth:
+        """The plant's state at the start of the tick (what the person sees and the tick
+        records)."""
+        self._truth = truth = self.loop.plant.truth()
+        return truth
+
+    def sense_pushed(self, push: HandleForces) -> Sensed:
+        """The rest of :meth:`sense` once the person has pushed ``push`` on the truth of
+        :meth:`read_truth` (a batched engine steps many people in between)."""
         loop = self.loop
-        plant, faults = loop.plant, loop.faults
-        self._truth = truth = plant.truth()
-        self._forces = forces = faults.forces(loop.person.step(truth), truth.t)
+        plant, faults, truth = loop.plant, loop.faults, self._truth
+        self._forces = forces = faults.forces(push, truth.t)
         plant.apply_handle_forces(forces)
         self._tau_h = tau_h = handle_forces_to_wheel_torques(
             forces.left, forces.right, plant.params

@@ -433,15 +433,24 @@ def test_a_class_vectorised_form_runs_from_its_batch_from_walkers(
     assert (set(sizes) == {walkers}) if vectorised else sizes == []
 
 
-def test_a_bad_batch_from_fails_the_run_at_its_start(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("owner", ["controller", "estimator", "person"])
+def test_a_bad_batch_from_fails_the_run_at_its_start(
+    monkeypatch: pytest.MonkeyPatch, owner: str
+) -> None:
+    """The paper controller's, the coupled estimator's and the person's classes: a bad
+    batch_from fails the assembly with the class named, not a batched tick."""
+    from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
     from friwalk_mj.controllers.interface import ControllerError
+    from friwalk_mj.people.person import Person
 
+    cls: Any = {"controller": PaperController, "estimator": CoupledEstimator, "person": Person}
+    cls = cls[owner]
     for bad in (0, 2.5, True, "64"):
-        monkeypatch.setattr(PaperController, "batch_from", bad)
-        with pytest.raises(ControllerError, match="batch_from must be None or an integer >= 1"):
+        monkeypatch.setattr(cls, "batch_from", bad)
+        with pytest.raises(ControllerError, match=f"{cls.__name__}.batch_from must be None or"):
             make_loop(scenarios.get("paper-cooperative"))
-    monkeypatch.setattr(PaperController, "batch_from", np.int64(2))  # any integer type
+    monkeypatch.setattr(cls, "batch_from", np.int64(2))  # any integer type
     make_loop(scenarios.get("paper-cooperative"))
 
 
@@ -515,3 +524,26 @@ def test_a_failing_vectorised_estimator_falls_back_to_per_walker_steps(
         outcome = outcomes[k]
         assert isinstance(outcome, RunResult)
         assert not differences(simulate(runs[k]), outcome)
+
+
+def test_the_vectorised_person_in_the_loop_gives_the_scalar_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With its threshold lowered to 1, the people of every registered scenario and of
+    randomised walkers go through Person.step_batch in the loop (its array path for the
+    cooperative and uncooperative people, step for the others): the runs are the scalar runs."""
+    from friwalk_mj.people.person import Person
+
+    monkeypatch.setattr(Person, "batch_from", 1)
+    sizes: list[int] = []
+    original = Person.step_batch.__func__  # type: ignore[attr-defined]
+
+    def counted(klass: Any, people: Any, truths: Any) -> Any:
+        sizes.append(sum(p._vector is not None for p in people))
+        return original(klass, people, truths)
+
+    monkeypatch.setattr(Person, "step_batch", classmethod(counted))
+    runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
+    runs += random_runs(7, 6, 2.0)
+    assert_agree(runs)
+    assert len(sizes) > 100 and max(sizes) >= 8

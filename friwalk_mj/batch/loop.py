@@ -14,14 +14,16 @@ controller, a sink) is that run's failure only, as ``ClosedLoop.run`` would repo
 every walker still running (``RunAborted("interrupted", ...)``).
 
 The tick is the scalar loop's own code in stages, each over all walkers still running
-(:func:`_observe`, :func:`_decide`, the command, the physics): the hardware (``LoopRun.sense``:
-plant truth, person, sensors, faults) and the estimator's input, per walker; the estimators
-(:func:`_estimate`); the rest of the on-board observation (``Onboard.observe_estimate``:
-monitor, the controller's view), per walker; the controllers (:func:`_decide`); the command,
-record and completion (``LoopRun.act(..., integrate=False)``, per walker); the physics (one
-batched call). The estimators and the controllers go by class (:func:`_grouped`): a class with
-the vectorised form ``step_batch`` (``controllers.interface.BatchController``,
-``CoupledEstimator.step_batch``) in one call for its walkers when they are at least its
+(:func:`_observe`, :func:`_decide`, the command, the physics): the plant truth
+(``LoopRun.read_truth``), per walker; the people (:func:`_push`); the rest of the hardware
+(``LoopRun.sense_pushed``: the push through the faults, the sensors) and the estimator's input,
+per walker; the estimators (:func:`_estimate`); the rest of the on-board observation
+(``Onboard.observe_estimate``: monitor, the controller's view), per walker; the controllers
+(:func:`_decide`); the command, record and completion (``LoopRun.act(..., integrate=False)``,
+per walker); the physics (one batched call). The people, the estimators and the controllers go
+by class (:func:`_grouped`): a class with the vectorised form ``step_batch``
+(``controllers.interface.BatchController``, ``CoupledEstimator.step_batch``,
+``Person.step_batch``) in one call for its walkers when they are at least its
 ``batch_from``; every other one, a user's scalar controller say, by its own ``step`` per
 walker. The integration is all that is taken out of the scalar tick, so the batched run is the
 scalar run: ``tests/test_batch.py`` checks every metric to 1e-9 relative and every per-tick
@@ -42,6 +44,7 @@ from friwalk_mj.controllers.interface import (
     BatchObservation,
     Observation,
     batch_from,
+    batch_step,
 )
 from friwalk_mj.loop import (
     BlockSink,
@@ -49,6 +52,7 @@ from friwalk_mj.loop import (
     RunResult,
     Sensed,
 )
+from friwalk_mj.plant import GroundTruth
 
 BatchStep = Callable[[Sequence[Any], BatchObservation], BatchAction]
 Outcome = RunResult | BaseException
@@ -88,25 +92,25 @@ def _grouped(
     outs: dict[int, object] = {}
     groups: dict[Callable[..., Any] | None, list[tuple[int, Any]]] = {}
     for i, payload in members:
-        form = getattr(type(owner(walkers[i])), "step_batch", None)
-        groups.setdefault(form if callable(form) else None, []).append((i, payload))
+        groups.setdefault(batch_step(owner(walkers[i])), []).append((i, payload))
     for batched, group in groups.items():
         objects = [owner(walkers[i]) for i, _ in group]
         fewest = None if batched is None else batch_from(objects[0])
-        if batched is None or fewest is None or len(group) < fewest:
-            for i, payload in group:  # no vectorised form, or too few walkers to pay for it
-                outs[i] = _scalar(walkers[i], scalar, payload)
-            continue
-        start = time.perf_counter()
-        try:
-            results = vectorised(batched, objects, [payload for _, payload in group])
+        results: Sequence[object] | None = None
+        if batched is not None and fewest is not None and len(group) >= fewest:
+            start = time.perf_counter()
+            try:
+                results = vectorised(batched, objects, [payload for _, payload in group])
+            except Exception:
+                results = None
+            share = (time.perf_counter() - start) / len(group)
+            for i, _ in group:
+                walkers[i].wall += share
+        if results is not None:
             outs.update(zip((i for i, _ in group), results, strict=True))
-        except Exception:
+        else:  # no vectorised form, too few walkers for it to pay, or it raised
             for i, payload in group:
                 outs[i] = _scalar(walkers[i], scalar, payload)
-        share = (time.perf_counter() - start) / len(group)
-        for i, _ in group:
-            walkers[i].wall += share
     return outs
 
 
@@ -138,6 +142,20 @@ def _decide(
     )
 
 
+def _push(
+    walkers: Sequence[_Walker], truths: Sequence[tuple[int, GroundTruth]]
+) -> dict[int, object]:
+    """The person stage (:func:`_grouped`): each walker's person's handle forces on its truth,
+    or the exception its ``step`` raises."""
+    return _grouped(
+        walkers,
+        truths,
+        lambda w: w.loop.person,
+        lambda w, truth: w.loop.person.step(truth),
+        lambda step, people, seen: step(people, seen),
+    )
+
+
 def _estimate(
     walkers: Sequence[_Walker], inputs: Sequence[tuple[int, EstimatorInput]]
 ) -> dict[int, object]:
@@ -153,17 +171,31 @@ def _estimate(
 
 
 def _observe(walkers: Sequence[_Walker], active: Sequence[int]) -> list[tuple[int, Observation]]:
-    """The observation stage of the walkers ``active``: the hardware (``LoopRun.sense``) and
-    the estimator's input per walker, the estimators (:func:`_estimate`), the rest of the
-    on-board observation (``Onboard.observe_estimate``) per walker. Those that fail are marked
-    so (``aborted``) and left out."""
-    sensed: list[tuple[int, Sensed]] = []
-    inputs: list[tuple[int, EstimatorInput]] = []
+    """The observation stage of the walkers ``active``: the truth per walker, the people
+    (:func:`_push`), the rest of the hardware (``LoopRun.sense_pushed``) and the estimator's
+    input per walker, the estimators (:func:`_estimate`), the rest of the on-board observation
+    (``Onboard.observe_estimate``) per walker. Those that fail are marked so (``aborted``) and
+    left out."""
+    truths: list[tuple[int, GroundTruth]] = []
     for i in active:
         w = walkers[i]
         start = time.perf_counter()
         try:
-            reading = w.run.sense()
+            truths.append((i, w.run.read_truth()))
+        except Exception as error:
+            w.aborted = ("failed", error)
+        w.wall += time.perf_counter() - start
+    pushes = _push(walkers, truths)
+    sensed: list[tuple[int, Sensed]] = []
+    inputs: list[tuple[int, EstimatorInput]] = []
+    for i, _ in truths:
+        w, push = walkers[i], pushes[i]
+        if isinstance(push, Exception):
+            w.aborted = ("failed", push)
+            continue
+        start = time.perf_counter()
+        try:
+            reading = w.run.sense_pushed(push)  # type: ignore[arg-type]
             inp = w.loop.onboard.estimator_input(
                 reading.measured, reading.encoder_valid, reading.oracle
             )

@@ -46,13 +46,21 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
-from friwalk_mj.controllers.angles import wrap_angle
-from friwalk_mj.controllers.following import FollowingInputs, follow
+from friwalk_mj.controllers import exact
+from friwalk_mj.controllers.angles import wrap_angle, wrap_angles_exact
+from friwalk_mj.controllers.following import FollowingInputs, follow, follow_batch
 from friwalk_mj.controllers.path import Path
-from friwalk_mj.controllers.walker import WalkerParams, wheel_torques_to_handle_forces
+from friwalk_mj.controllers.validation import InvalidParameter
+from friwalk_mj.controllers.walker import (
+    WalkerParams,
+    handle_matrix,
+    wheel_torques_to_handle_forces,
+)
 from friwalk_mj.people.corners import pursuit_turn
 from friwalk_mj.people.episodes import Episodes
 from friwalk_mj.people.fatigue import Fatigue
@@ -78,6 +86,12 @@ def sample_person(params: PersonParams, rng: np.random.Generator) -> SampledPers
 
 class Person:
     """A person walking with the walker, with explicit state (its own virtual target s)."""
+
+    batch_from: ClassVar[int | None] = 48
+    """Inside the loop (``bench_batch``'s ``batch.person_stage_us``, tick_pieces' clock) the
+    person stage cost 26, 11 and 6 us per walker with :meth:`step_batch` at N = 8, 32 and 128
+    against 12, 9.5 and 9 us by :meth:`step`: a fixed ~0.2 ms per call (eq. 7's chain and the
+    rest on arrays) and ~4 us per walker, paying from about 45 walkers."""
 
     def __init__(
         self,
@@ -117,6 +131,21 @@ class Person:
         elif p.kind == "stop_and_go":
             self.episodes = Episodes(p.walk_time, p.stop_time, episode_rng, poisson=False)
         self._resting_gains = dataclasses.replace(p.gains, v_d=0.0, k5=STOPPING_GAIN)
+        # What step_batch takes of a person it steps on arrays (None: it takes step).
+        self._vector: tuple[float, ...] | None = None
+        if (
+            p.kind in VECTOR_KINDS
+            and self._perception is None
+            and self._gait is None
+            and self._fatigue is None
+        ):
+            self._vector = (
+                *p.gains.as_tuple(), walker.a_f, walker.a_n, walker.b_w, walker.r, walker.d,
+                walker.handle_y, dt, 1.0 if p.kind == "uncooperative" else 0.0,
+                p.divergence_angle, p.push_amplitude, p.push_frequency,
+                p.disturbance_amplitude if p.kind in COOPERATIVE_KINDS else 0.0,
+                p.disturbance_frequency, self._phase, p.resistance, p.pull_max, p.push_max,
+            )  # fmt: skip
 
     def _desired_torques(self, seen: GroundTruth, t: float) -> tuple[float, float]:
         """Human wheel torques (tau_l^h, tau_r^h) [N m] before the force bounds, pushing on what
@@ -173,6 +202,35 @@ class Person:
             tau_r += extra
         return tau_l, tau_r
 
+    @property
+    def batchable(self) -> bool:
+        """Whether :meth:`step_batch` computes this person on arrays: the cooperative and
+        uncooperative kinds (:data:`VECTOR_KINDS`) seeing the truth as it is, with neither gait
+        nor fatigue. The batched engine steps the others one by one."""
+        return self._vector is not None
+
+    @classmethod
+    def step_batch(
+        cls, people: Sequence[Person], truths: Sequence[GroundTruth]
+    ) -> list[HandleForces]:
+        """:meth:`step` of N :attr:`batchable` people at once, each seeing its own ``truth``:
+        the same forces and target points, to the bit. Eq. 7 by
+        :func:`~friwalk_mj.controllers.following.follow_batch`, the rest of
+        :meth:`_desired_torques` and the force bounds by the same operations in the same order
+        on (N,) arrays, the sines from ``math`` per element; the target points are written back
+        once everything is computed.
+
+        Raises:
+            InvalidParameter: a person is not batchable (before anything changes).
+        """
+        for person in people:
+            if person._vector is None:
+                raise InvalidParameter(
+                    f"a {person.params.kind} person with perception errors, gait or fatigue "
+                    "is stepped by step, not step_batch (Person.batchable)"
+                )
+        return _push_batch(people, truths)
+
     def step(self, truth: GroundTruth) -> HandleForces:
         """One control period: the handle forces the person applies, seeing ``truth``."""
         seen = truth if self._perception is None else self._perception.see(truth)
@@ -187,3 +245,70 @@ class Person:
         if self._fatigue is not None:
             self._fatigue.spend(f_l, f_r)
         return HandleForces(left=(f_l, 0.0), right=(f_r, 0.0), down=self.params.lean_force)
+
+
+VECTOR_KINDS = frozenset({"cooperative", "uncooperative"})
+"""The kinds :meth:`Person.step_batch` computes on arrays (without perception errors, gait or
+fatigue); the others' episodes and pursuit stay per person."""
+
+
+def _push_batch(people: Sequence[Person], truths: Sequence[GroundTruth]) -> list[HandleForces]:
+    """:meth:`Person.step` on (N,) arrays for N people of :data:`VECTOR_KINDS` (their
+    ``_vector`` constants), advancing their target points."""
+    rows = [
+        (*person._vector, person._s, t.t, *t.pose, t.v, t.omega,  # type: ignore[misc]
+         t.wheel_speed_left, t.wheel_speed_right, t.tau_b_left, t.tau_b_right)
+        for person, t in zip(people, truths, strict=True)
+    ]  # fmt: skip
+    columns = np.array(rows, dtype=float).T
+    gains = columns[:10]
+    (a_f, a_n, b_w, r, d, h, dt, uncooperative, psi, amplitude, frequency, disturbance,
+     disturbance_frequency, phase, resistance, pull_max, push_max, s, t, x, y, theta, v, omega,
+     w_l, w_r, tau_b_l, tau_b_r) = columns[10:]  # fmt: skip
+    k3, k5, v_d = gains[2], gains[4], gains[9]
+    paths = [person._path for person in people]
+    with np.errstate(all="ignore"):
+        u_f = -k5 * (v - v_d) / a_f  # as follow() takes v' = a_f u_f
+        law = follow_batch(paths, s, x, y, theta, v, omega, a_f * u_f, gains, a_f, a_n)
+        s = s + law.s_dot * dt
+        u_n = law.u_n
+        turning = uncooperative != 0.0
+        if turning.any():
+            sigma = np.where(law.l >= 0.0, 1.0, -1.0)
+            heading = np.array(
+                [path.heading(sk) for path, sk in zip(paths, s.tolist(), strict=True)]
+            )
+            omega_goal = k3 * wrap_angles_exact(heading + sigma * psi - theta)
+            bound = amplitude * (3.0 + exact.sin(2 * math.pi * frequency * t)) / 4
+            turn = bound * _clip((omega_goal - omega) / (0.1 * k3), -1.0, 1.0)
+            u_n = np.where(turning, turn, u_n)
+        tau_l = 0.5 * (law.u_f - u_n) + b_w * w_l
+        tau_r = 0.5 * (law.u_f + u_n) + b_w * w_r
+        disturbed = disturbance > 0.0
+        if disturbed.any():
+            angle = 2 * math.pi * disturbance_frequency * t + phase
+            tau_l = np.where(disturbed, tau_l + disturbance * exact.sin(angle), tau_l)
+            tau_r = np.where(disturbed, tau_r + disturbance * exact.cos(angle), tau_r)
+        resisting = resistance > 0.0
+        if resisting.any():
+            extra = resisting_torque(resistance, tau_b_l, tau_b_r)
+            tau_l = np.where(resisting, tau_l + extra, tau_l)
+            tau_r = np.where(resisting, tau_r + extra, tau_r)
+        a, b, det = handle_matrix(r, d, h)
+        f_l = _clip((a * tau_l - b * tau_r) / det, -pull_max, push_max)
+        f_r = _clip((a * tau_r - b * tau_l) / det, -pull_max, push_max)
+    if not (np.abs(det) >= 1e-12).all():  # the scalar map's refusal, with its message
+        wheel_torques_to_handle_forces(0.0, 0.0, people[int(np.argmin(np.abs(det)))]._walker)
+    for person, sk in zip(people, s.tolist(), strict=True):
+        person._s = sk
+    return [
+        HandleForces(left=(fl, 0.0), right=(fr, 0.0), down=person.params.lean_force)
+        for person, fl, fr in zip(people, f_l.tolist(), f_r.tolist(), strict=True)
+    ]
+
+
+def _clip(x: np.ndarray, lo: Any, hi: Any) -> np.ndarray:
+    """``min(max(x, lo), hi)`` of Python floats, element by element (NaN and signed zeros
+    as Python's min and max leave them)."""
+    low = np.where(lo > x, lo, x)
+    return np.where(hi < low, hi, low)
