@@ -41,6 +41,7 @@ import math
 import os
 import tempfile
 import time
+from collections.abc import Callable
 from typing import Any
 
 from friwalk_mj.benchmarks import Result, bench_main, gc_paused, judged, report, status_mb
@@ -200,17 +201,30 @@ def paper_controller(n: int, ticks: int) -> tuple[float, float]:
         raise RuntimeError("the paper controller benchmark needs paper controllers")
     vector = [copy.deepcopy(c) for c in scalar]
     observations = _paper_observations([loop.path for loop in loops], ticks)
-    with gc_paused():
-        start = time.perf_counter()
+
+    def one_by_one() -> None:
         for row in observations:
             for c, o in zip(scalar, row, strict=True):
                 c.step(o)
-        alone = time.perf_counter() - start
-        start = time.perf_counter()
+
+    def at_once() -> None:
         for row in observations:
             PaperController.step_batch(vector, BatchObservation.stack(row)).actions()
-        batched = time.perf_counter() - start
-    return alone / (n * ticks) * 1e6, batched / (n * ticks) * 1e6
+
+    alone, batched = _per_walker_tick_us(n * ticks, one_by_one, at_once)
+    return alone, batched
+
+
+def _per_walker_tick_us(walker_ticks: int, *runs: Callable[[], None]) -> list[float]:
+    """Each of ``runs`` timed one after the other (garbage collection paused), in us per
+    walker-tick."""
+    out = []
+    with gc_paused():
+        for run in runs:
+            start = time.perf_counter()
+            run()
+            out.append((time.perf_counter() - start) / walker_ticks * 1e6)
+    return out
 
 
 def _pieces() -> list[tuple[str, Any, str]]:
@@ -391,23 +405,22 @@ def coupled_estimator(n: int, ticks: int) -> tuple[float, float, float]:
     def torque(level: Any, speed: Any) -> Any:
         return kind.torque_batch(brakes, level, speed, res)
 
-    with gc_paused():
-        start = time.perf_counter()
+    def one_by_one() -> None:
         for row in rows:
             for e, inp in zip(scalar, row, strict=True):
                 e.step(inp)
-        alone = time.perf_counter() - start
-        start = time.perf_counter()
+
+    def at_once() -> None:
         for row in rows:
             CoupledEstimator.step_batch(vector, row)
-        batched = time.perf_counter() - start
-        start = time.perf_counter()
+
+    def arithmetic() -> None:
+        state = x
         for _ in rows:
-            y = filter_batch(constants, W, torque, x, z, levels, h)
-            x = list(y[:, :6].T)
-        core = time.perf_counter() - start
-    walker_ticks = n * ticks
-    return tuple(t / walker_ticks * 1e6 for t in (alone, batched, core))  # type: ignore[return-value]
+            state = list(filter_batch(constants, W, torque, state, z, levels, h)[:, :6].T)
+
+    alone, batched, core = _per_walker_tick_us(n * ticks, one_by_one, at_once, arithmetic)
+    return alone, batched, core
 
 
 def run(quick: bool = False) -> list[Result]:
