@@ -230,7 +230,7 @@ def _per_walker_tick_us(walker_ticks: int, *runs: Callable[[], None]) -> list[fl
 def _pieces() -> list[tuple[str, Any, str]]:
     """(figure name, owner, attribute) of the tick's pieces that :func:`tick_pieces` times, in
     the order of a tick; indented names are parts of the piece above them."""
-    from friwalk_mj import loop, mujoco_plant, onboard, sensors
+    from friwalk_mj import loop, metrics, mujoco_plant, onboard, sensors
     from friwalk_mj.batch import loop as batch_loop
     from friwalk_mj.batch import physics
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
@@ -250,6 +250,7 @@ def _pieces() -> list[tuple[str, Any, str]]:
         ("act", loop.LoopRun, "act"),
         ("  command", onboard.Onboard, "command"),
         ("  row_buffer", loop._Buffer, "append"),
+        ("  metrics", metrics.MetricsAccumulator, "add"),
         ("physics", physics.BatchPhysics, "advance"),
     ]
 
