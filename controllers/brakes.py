@@ -250,12 +250,16 @@ def by_kind(
     groups: dict[type[BrakeModel], list[int]] = {}
     for j, kind in enumerate(kinds):
         groups.setdefault(kind, []).append(j)
-    out: list[np.ndarray] = []
+    computed = []
     for kind, members in groups.items():
         g = np.array(members)
         parts = compute(kind, [brakes[j] for j in members], *(column[g] for column in columns))
-        if not out:
-            out = [np.empty(len(brakes), dtype=part.dtype) for part in parts]
+        computed.append((g, parts))
+    out = [
+        np.empty(len(brakes), dtype=np.result_type(*(parts[k] for _, parts in computed)))
+        for k in range(len(computed[0][1]))
+    ]
+    for g, parts in computed:
         for whole, part in zip(out, parts, strict=True):
             whole[g] = part
     return tuple(out)

@@ -481,8 +481,9 @@ def test_the_vectorised_coupled_estimator_in_the_loop_gives_the_scalar_runs(
     original = CoupledEstimator.step_batch.__func__  # type: ignore[attr-defined]
 
     def counted(klass: Any, estimators: Any, inputs: Any) -> Any:
-        sizes.append(len(estimators))
-        return original(klass, estimators, inputs)
+        estimates = original(klass, estimators, inputs)
+        sizes.append(len(estimators))  # counted once the array form has run through
+        return estimates
 
     monkeypatch.setattr(CoupledEstimator, "step_batch", classmethod(counted))
     runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
@@ -539,11 +540,60 @@ def test_the_vectorised_person_in_the_loop_gives_the_scalar_runs(
     original = Person.step_batch.__func__  # type: ignore[attr-defined]
 
     def counted(klass: Any, people: Any, truths: Any) -> Any:
-        sizes.append(sum(p._vector is not None for p in people))
-        return original(klass, people, truths)
+        forces = original(klass, people, truths)
+        sizes.append(len(people))  # counted once the array form has run through
+        return forces
 
     monkeypatch.setattr(Person, "step_batch", classmethod(counted))
     runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
     runs += random_runs(7, 6, 2.0)
     assert_agree(runs)
     assert len(sizes) > 100 and max(sizes) >= 8
+
+
+def test_a_vectorised_form_that_returns_too_few_results_fails_its_walkers_only(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A step_batch that drops a result (its states already moved) fails the runs of its
+    call with a clear error; the others run on, and every outcome comes back."""
+    from friwalk_mj.controllers.guidance import PaperController
+
+    original = PaperController.step_batch.__func__  # type: ignore[attr-defined]
+
+    def one_short(klass: Any, controllers: Any, obs: Any) -> Any:
+        action = original(klass, controllers, obs)
+        return type(action)(
+            action.level_left[:-1],
+            action.level_right[:-1],
+            action.hold[:-1],
+            {k: v[:-1] for k, v in action.diagnostics.items()},
+        )
+
+    monkeypatch.setattr(PaperController, "batch_from", 2)
+    monkeypatch.setattr(PaperController, "step_batch", classmethod(one_short))
+    base = dataclasses.replace(_short(scenarios.get("s-curve"), 0.5), plant="unicycle")
+    runs = [dataclasses.replace(base, seed=k) for k in range(2)]
+    runs.append(dataclasses.replace(base, controller="bangbang"))
+    outcomes = run_loops([make_loop(s) for s in runs])
+    for outcome in outcomes[:2]:
+        assert isinstance(outcome, RunAborted) and outcome.status == "failed"
+        assert "PaperController.step_batch gave 1 results for 2 walkers" in str(outcome.cause)
+    assert isinstance(outcomes[2], RunResult)
+    assert not differences(simulate(runs[2]), outcomes[2])
+
+
+def test_an_estimator_that_gives_no_estimate_for_a_reading_fails_its_run(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A valid encoder reading with no estimate is an error (not taken for a dropout), in the
+    scalar loop and in the batch alike."""
+    base = dataclasses.replace(_short(scenarios.get("s-curve"), 0.5), plant="unicycle")
+    for run in (lambda loop: loop.run(), lambda loop: run_loops([loop])[0]):
+        loop = make_loop(base)
+        monkeypatch.setattr(loop.onboard.estimator, "step", lambda inp: None)
+        try:
+            outcome = run(loop)
+        except RunAborted as aborted:
+            outcome = aborted
+        assert isinstance(outcome, RunAborted) and outcome.status == "failed"
+        assert "the estimator gave no estimate" in str(outcome.cause)

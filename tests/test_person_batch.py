@@ -1,8 +1,9 @@
 """The vectorised person (``Person.step_batch``) equals its scalar ``step`` person by person
-and tick by tick to the bit: the handle forces and the target point after every tick, over
-every kind (those it computes on arrays and those it hands to ``step``), populations,
-perception errors, gait, fatigue, resistance, disturbances, paths no scenario has, walkers off
-their paths and forces at their bounds."""
+and tick by tick to the bit for the people it computes (cooperative and uncooperative, seeing
+the truth, without gait or fatigue): the handle forces and the target point after every tick,
+with random gains, disturbances, resistance and bounds that bite, on paths no scenario has, on
+walkers of different sizes, exactly on their paths and off them. Every other person (perception
+errors, gait, fatigue, populations, the other kinds, a subclass) is refused."""
 
 from __future__ import annotations
 
@@ -74,7 +75,10 @@ def _truth(rng: np.random.Generator, path: Path, tick: int) -> GroundTruth:
     s = min(0.6 * tick * DT, path.length)
     x, y = path.point(s)
     h = path.heading(s)
-    off = float(rng.choice([rng.normal(0.0, 0.05), rng.normal(0.0, 2.0)]))
+    off = float(rng.choice([rng.normal(0.0, 0.05), rng.normal(0.0, 2.0), 0.0, -0.0]))
+    if off == 0.0:  # exactly on the path (on the straight one, l = +-0 at any target)
+        return GroundTruth(tick * DT, Pose(x, y, h), 0.6, 0.0, 0.0, 0.0, 6.0, 6.0, 0.0, 0.0,
+                           -0.1, -0.1)  # fmt: skip
     w = rng.normal(6.0, 2.0, 2)
     return GroundTruth(
         t=tick * DT,
@@ -95,11 +99,17 @@ def _truth(rng: np.random.Generator, path: Path, tick: int) -> GroundTruth:
 def test_the_vectorised_person_equals_its_scalar_steps_to_the_bit() -> None:
     rng = np.random.default_rng(21)
     n, ticks = 96, 120
-    walkers = [walker_params(), walker_params(WalkerSpec(payload_mass=8.0, payload_x=0.1))]
+    base = walker_params()
+    walkers = [
+        base,
+        walker_params(WalkerSpec(payload_mass=8.0, payload_x=0.1)),
+        dataclasses.replace(base, r=0.075, d=0.62, handle_y=0.21, b_w=0.0),
+        dataclasses.replace(base, r=0.125, d=0.44, handle_y=-0.3, b_w=0.3),
+    ]
     made = []
     for k in range(n):
         params, seed = _params(rng, k), int(rng.integers(2**31))
-        path, walker = PATHS[k % len(PATHS)], walkers[k % 2]
+        path, walker = PATHS[k % len(PATHS)], walkers[k // 2 % len(walkers)]
         made.append([Person(params, path, walker, DT, np.random.default_rng(seed), 0.0)
                      for _ in range(2)])  # fmt: skip
     batchable = [k for k in range(n) if made[k][1].batchable]
@@ -130,6 +140,12 @@ def test_only_the_people_it_computes_on_arrays_go_to_the_vectorised_step() -> No
         dataclasses.replace(plain, kind="drifting"),
         dataclasses.replace(plain, kind="steady"),
     ]
+
+    class Stronger(Person):  # its own push: the array form does not know it
+        def step(self, truth: GroundTruth) -> Any:
+            return super().step(truth)
+
+    assert not Stronger(plain, PATHS[0], walker, DT, np.random.default_rng(0), 0.0).batchable
     assert Person(plain, PATHS[0], walker, DT, np.random.default_rng(0), 0.0).batchable
     for params in others:
         person = Person(params, PATHS[0], walker, DT, np.random.default_rng(0), 0.0)

@@ -88,7 +88,9 @@ def _grouped(
     ``vectorised(step_batch, objects, inputs)`` call per class when they are at least the
     class's ``batch_from``; should that call raise (leaving every state as it was), those
     walkers take their ``scalar`` steps one by one, so that the walker whose step fails fails
-    alone. Each walker's wall time gets its share of the calls it was in."""
+    alone; should it return a result too few or too many (its states moved, whose result is
+    lost), each of its walkers fails with that error. Each walker's wall time gets its share
+    of the calls it was in."""
     outs: dict[int, object] = {}
     groups: dict[Callable[..., Any] | None, list[tuple[int, Any]]] = {}
     for i, payload in members:
@@ -101,6 +103,12 @@ def _grouped(
             start = time.perf_counter()
             try:
                 results = vectorised(batched, objects, [payload for _, payload in group])
+                if len(results) != len(group):  # states moved, results lost: these runs fail
+                    broken = RuntimeError(
+                        f"{type(objects[0]).__name__}.step_batch gave {len(results)} results "
+                        f"for {len(group)} walkers"
+                    )
+                    results = [broken] * len(group)
             except Exception:
                 results = None
             share = (time.perf_counter() - start) / len(group)

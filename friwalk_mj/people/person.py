@@ -88,10 +88,12 @@ class Person:
     """A person walking with the walker, with explicit state (its own virtual target s)."""
 
     batch_from: ClassVar[int | None] = 48
-    """Inside the loop (``bench_batch``'s ``batch.person_stage_us``, tick_pieces' clock) the
-    person stage cost 26, 11 and 6 us per walker with :meth:`step_batch` at N = 8, 32 and 128
-    against 12, 9.5 and 9 us by :meth:`step`: a fixed ~0.2 ms per call (eq. 7's chain and the
-    rest on arrays) and ~4 us per walker, paying from about 45 walkers."""
+    """Inside the loop (``bench_batch``'s ``batch.person_stage_us``, two runs on a busy
+    machine) the person stage cost 41 / 30, 13 / 11 and 7.9 / 8.8 us per walker with
+    :meth:`step_batch` at N = 8, 32 and 128 against 16 / 12, 15 / 13 and 17 / 16 us by
+    :meth:`step`; on a quiet one (the same clock by hand) 26, 11 and 6 against 12, 9.5 and
+    9 us: a fixed ~0.2 ms per call (eq. 7's chain and the rest on arrays) and ~4 us per
+    walker, paying from some 30-45 walkers."""
 
     def __init__(
         self,
@@ -206,8 +208,15 @@ class Person:
     def batchable(self) -> bool:
         """Whether :meth:`step_batch` computes this person on arrays: the cooperative and
         uncooperative kinds (:data:`VECTOR_KINDS`) seeing the truth as it is, with neither gait
-        nor fatigue. The batched engine steps the others one by one."""
-        return self._vector is not None
+        nor fatigue (so never a person drawn from a population, which always has a reaction
+        delay and a gait), of this class's own pushing (a subclass that changes it is not).
+        The batched engine steps the others one by one."""
+        cls = type(self)
+        return (
+            self._vector is not None
+            and cls.step is Person.step
+            and cls._desired_torques is Person._desired_torques
+        )
 
     @classmethod
     def step_batch(
@@ -218,16 +227,17 @@ class Person:
         :func:`~friwalk_mj.controllers.following.follow_batch`, the rest of
         :meth:`_desired_torques` and the force bounds by the same operations in the same order
         on (N,) arrays, the sines from ``math`` per element; the target points are written back
-        once everything is computed.
+        once everything is computed. (A time of +-inf, where ``math.sin`` raises in
+        :meth:`step`, gives NaN forces here; simulated time is finite.)
 
         Raises:
             InvalidParameter: a person is not batchable (before anything changes).
         """
         for person in people:
-            if person._vector is None:
+            if not person.batchable:
                 raise InvalidParameter(
-                    f"a {person.params.kind} person with perception errors, gait or fatigue "
-                    "is stepped by step, not step_batch (Person.batchable)"
+                    f"a {person.params.kind} person that is not batchable (perception errors, "
+                    "gait, fatigue, or a subclass's own push) is stepped by step, not step_batch"
                 )
         return _push_batch(people, truths)
 
