@@ -84,7 +84,7 @@ def _grouped(
 ) -> dict[int, object]:
     """A stage of the tick over ``members`` (walker index, input): each walker's output, or
     the exception its ``scalar`` step raised. The objects (``owner`` of each walker: its
-    controller, its estimator) of a class with the vectorised form ``step_batch`` go in one
+    person, its estimator, its controller) of a class with the vectorised form ``step_batch`` go in one
     ``vectorised(step_batch, objects, inputs)`` call per class when they are at least the
     class's ``batch_from``; should that call raise (leaving every state as it was), those
     walkers take their ``scalar`` steps one by one, so that the walker whose step fails fails
