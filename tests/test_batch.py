@@ -390,13 +390,15 @@ def test_a_vectorised_controller_that_raises_falls_back_to_per_walker_steps(
 
 
 def _counting_step_batch(monkeypatch: pytest.MonkeyPatch, cls: Any) -> list[int]:
-    """Count the walkers each call of ``cls.step_batch`` gets (the form itself unchanged)."""
+    """Count the walkers of each call of ``cls.step_batch`` that ran through (the form itself
+    unchanged; a call that raised, and fell back to the scalar steps, is not counted)."""
     sizes: list[int] = []
     original = cls.step_batch.__func__
 
-    def counted(klass: Any, controllers: Any, obs: Any) -> Any:
-        sizes.append(len(controllers))
-        return original(klass, controllers, obs)
+    def counted(klass: Any, objects: Any, inputs: Any) -> Any:
+        out = original(klass, objects, inputs)
+        sizes.append(len(objects))
+        return out
 
     monkeypatch.setattr(cls, "step_batch", classmethod(counted))
     return sizes
@@ -477,15 +479,7 @@ def test_the_vectorised_coupled_estimator_in_the_loop_gives_the_scalar_runs(
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
 
     monkeypatch.setattr(CoupledEstimator, "batch_from", 1)
-    sizes: list[int] = []
-    original = CoupledEstimator.step_batch.__func__  # type: ignore[attr-defined]
-
-    def counted(klass: Any, estimators: Any, inputs: Any) -> Any:
-        estimates = original(klass, estimators, inputs)
-        sizes.append(len(estimators))  # counted once the array form has run through
-        return estimates
-
-    monkeypatch.setattr(CoupledEstimator, "step_batch", classmethod(counted))
+    sizes = _counting_step_batch(monkeypatch, CoupledEstimator)
     runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
     runs += [dataclasses.replace(r, estimator="coupled") for r in random_runs(6, 6, 2.0)]
     assert_agree(runs)
@@ -530,21 +524,13 @@ def test_a_failing_vectorised_estimator_falls_back_to_per_walker_steps(
 def test_the_vectorised_person_in_the_loop_gives_the_scalar_runs(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """With its threshold lowered to 1, the people of every registered scenario and of
-    randomised walkers go through Person.step_batch in the loop (its array path for the
-    cooperative and uncooperative people, step for the others): the runs are the scalar runs."""
+    """With its threshold lowered to 1, the batchable people of every registered scenario and
+    of randomised walkers go through Person.step_batch in the loop (the engine steps the others
+    by their own step): the runs are the scalar runs."""
     from friwalk_mj.people.person import Person
 
     monkeypatch.setattr(Person, "batch_from", 1)
-    sizes: list[int] = []
-    original = Person.step_batch.__func__  # type: ignore[attr-defined]
-
-    def counted(klass: Any, people: Any, truths: Any) -> Any:
-        forces = original(klass, people, truths)
-        sizes.append(len(people))  # counted once the array form has run through
-        return forces
-
-    monkeypatch.setattr(Person, "step_batch", classmethod(counted))
+    sizes = _counting_step_batch(monkeypatch, Person)
     runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
     runs += random_runs(7, 6, 2.0)
     assert_agree(runs)
