@@ -124,10 +124,22 @@ def _geom(model: mujoco.MjModel, name: str) -> int:
 
 
 def _wheel_floor_pair(model: mujoco.MjModel, geom: int) -> tuple[float, float, float]:
-    """(timeconst, d_min, d_max) of a wheel-floor contact: MuJoCo averages the two geoms'
-    solref/solimp weighted by solmix (modeling chapter, "solref, solimp" mixing)."""
+    """(timeconst, d_min, d_max) of a wheel-floor contact, mixed from the two geoms' solref and
+    solimp as MuJoCo mixes them (modeling chapter, "solref, solimp" mixing): an arithmetic
+    average, weighted by the per-geom solmix up to MuJoCo 4.0; MuJoCo 4.1 removed the weights
+    and averages equally under its default option/solmix="average"."""
     floor = _geom(model, names.FLOOR_GEOM)
-    w1, w2 = float(model.geom_solmix[geom]), float(model.geom_solmix[floor])
+    assert model.geom_priority[geom] == model.geom_priority[floor], "a priority picks one geom"
+    if hasattr(model, "geom_solmix"):
+        w1, w2 = float(model.geom_solmix[geom]), float(model.geom_solmix[floor])
+    else:
+        assert model.opt.solmix == mujoco.mjtSolMix.mjSOLMIX_AVERAGE, (
+            "series mixing has no closed form here"
+        )
+        w1 = w2 = 1.0
+    assert model.geom_solref[geom][0] > 0 and model.geom_solref[floor][0] > 0, (
+        "direct solref mixes by minimum"
+    )
     mix = (w1 * model.geom_solref[geom] + w2 * model.geom_solref[floor]) / (w1 + w2)
     imp = (w1 * model.geom_solimp[geom] + w2 * model.geom_solimp[floor]) / (w1 + w2)
     return float(mix[0]), float(imp[0]), float(imp[1])
