@@ -312,11 +312,11 @@ def test_slope_estimate_matches_the_scenario(name: str, slope: float) -> None:
     guidance gets (the person's torques plus gravity's) is as accurate as on a level floor
     within 0.01 N m RMS. The gravity torques it reports are the slope's on the walker with its
     own payload estimate, within what the slope bound allows: 0.002 / |slope| of their RMS
-    (measured: 1.5-2.7 % against 4.4-6.7 %, seeds 0-3). The person's torques are better than
-    the coupled estimator's by a quarter at least: the coupled estimator takes gravity for the
-    person, so its error holds gravity's whole torque (0.13 N m RMS per wheel here), the
-    adaptive one only the share of its payload error Dm (1 kg is 0.015 N m per wheel on
-    0.03 rad: g sin(0.03) r / 2) on top of its level-floor error (0.04-0.05 N m). A ratio of
+    (measured: 1.5-2.7 % against 4.4-6.7 %, seeds 0-3 and 0-1). The person's torques are
+    better than the coupled estimator's by a quarter at least: the coupled estimator takes
+    gravity for the person, so its error holds gravity's whole torque (0.13 N m RMS per wheel
+    here), the adaptive one only the share of its payload error Dm (1 kg is 0.015 N m per wheel
+    on 0.03 rad: g sin(0.03) r / 2) on top of its level-floor error (0.04-0.05 N m). A ratio of
     0.75 allows Dm of about 5 kg RMS over the walk. What is seen: over seeds 0-7, Dm 1.2-3.1 kg
     RMS and ratios 0.39-0.51 (s-curve: 0.24-0.36). Single runs spread because the payload is
     hardly excited as the walk starts and the closed loop amplifies differences of rounding:
