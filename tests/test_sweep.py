@@ -232,8 +232,10 @@ def test_dask_path_gives_the_same_rows_as_the_local_one(tmp_path: Path) -> None:
     example = str(Path(__file__).resolve().parents[1] / "examples" / "my_controller.py") + ":make"
     spec = _spec(grid=(("controller", ("paper", example)),))
     local = run_sweep(spec, tmp_path / "local", workers=2, progress=False)
+    # The dashboard on any free port: None falls back to 8787, which another Dask on the machine
+    # (or a second test run) may hold.
     with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
     ) as cluster:
         remote = run_sweep(
             spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
