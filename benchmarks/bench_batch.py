@@ -25,10 +25,10 @@
   cProfile's distortion): inclusive wall time per walker-tick of each piece of the batched tick,
   timed by wrapping its method with a clock for one run of ``run_loops`` (about 0.1 us per
   wrapped call, included), against the same run's wall time per walker-tick.
-- The controller stage inside the loop at N = 8, 32, 128 (the same clock): the paper
-  controllers' scalar steps against one ``step_batch`` call (its ``batch_from`` set above and
-  below N), where the physics between two calls leaves the caches cold: what the paper
-  controller's ``batch_from`` rests on.
+- The controller, estimator, person and sensor stages inside the loop at N = 8, 32, 128 (the
+  same clock): the scalar steps against one vectorised call (``step_batch``; the sensors'
+  ``read_batch``), the class's ``batch_from`` set above and below N, where the physics between
+  two calls leaves the caches cold: what each class's ``batch_from`` rests on.
 
 ``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
 at N = 32.
@@ -241,7 +241,8 @@ def _pieces() -> list[tuple[str, Any, str]]:
         ("  truth", mujoco_plant.MujocoPlant, "truth"),
         ("  people", batch_loop, "_push"),
         ("    person", Person, "step"),
-        ("  sensors", sensors.Sensors, "read"),
+        ("  sensors", batch_loop, "_read"),
+        ("    sensor", sensors.Sensors, "read"),
         ("  estimators", batch_loop, "_estimate"),
         ("    estimator", CoupledEstimator, "step"),
         ("  onboard_observe", onboard.Onboard, "observe_estimate"),
@@ -471,11 +472,13 @@ def run(quick: bool = False) -> list[Result]:
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
     from friwalk_mj.people.person import Person
+    from friwalk_mj.sensors import Sensors
 
     stages = (
         ("controller", "controller", PaperController),
         ("estimator", "  estimators", CoupledEstimator),
         ("person", "  people", Person),
+        ("sensors", "  sensors", Sensors),
     )
     for n in PAPER_SIZES:
         ticks = max(20, (400 if quick else 6400) // n)

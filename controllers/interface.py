@@ -203,11 +203,12 @@ class BatchController(Protocol):
     ) -> BatchAction: ...
 
 
-def batch_step(obj: object) -> Callable[..., Any] | None:
-    """The vectorised ``step_batch`` of the object's class (a controller's, an estimator's, a
-    person's), or None: scalar only, or this object not (its ``batchable`` False: a person
-    whose perception errors or gait the vectorised form does not compute)."""
-    step = getattr(type(obj), "step_batch", None)
+def batch_step(obj: object, method: str = "step_batch") -> Callable[..., Any] | None:
+    """The vectorised form ``method`` of the object's class (a controller's, an estimator's, a
+    person's ``step_batch``, the sensors' ``read_batch``), or None: scalar only, or this object
+    not (its ``batchable`` False: a person whose perception errors or gait the vectorised form
+    does not compute)."""
+    step = getattr(type(obj), method, None)
     return step if callable(step) and getattr(obj, "batchable", True) else None
 
 

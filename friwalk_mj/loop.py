@@ -187,7 +187,8 @@ class ClosedLoop:
         self.dt, self.duration, self.goal_tolerance = control_period, duration, goal_tolerance
         self.T_d, self.injected = T_d, dict(injected)
         self.substeps = substeps(control_period, plant.physics_step)
-        batch_from(person)  # a bad batch_from fails the run here, not a batched tick
+        for part in (person, sensors):  # a bad batch_from fails the run here, not a batched tick
+            batch_from(part)
 
     def start(self, sinks: Sequence[BlockSink] = (), *, keep_series: bool = True) -> LoopRun:
         """A run of this loop from its initial pose, to be made tick by tick (:class:`LoopRun`)."""
@@ -269,9 +270,10 @@ class LoopRun:
 
     def sense(self) -> Sensed:
         """The hardware's part of :meth:`observe`: the plant's state read (:meth:`read_truth`),
-        the person's push on it applied and the sensors read, through the faults
-        (:meth:`sense_pushed`); what the on-board computer gets."""
-        return self.sense_pushed(self.loop.person.step(self.read_truth()))
+        the person's push on it applied (:meth:`apply_push`) and the sensors read, through the
+        faults (:meth:`sensed`); what the on-board computer gets."""
+        self.apply_push(self.loop.person.step(self.read_truth()))
+        return self.sensed(self.loop.sensors.read(self._truth))
 
     def read_truth(self) -> GroundTruth:
         """The plant's state at the start of the tick (what the person sees and the tick
@@ -279,17 +281,19 @@ class LoopRun:
         self._truth = truth = self.loop.plant.truth()
         return truth
 
-    def sense_pushed(self, push: HandleForces) -> Sensed:
-        """The rest of :meth:`sense` once the person has pushed ``push`` on the truth of
-        :meth:`read_truth` (a batched engine steps many people in between)."""
+    def apply_push(self, push: HandleForces) -> None:
+        """The person's push ``push`` on the truth of :meth:`read_truth`, through the faults,
+        on the handles (a batched engine steps many people before, and many sensors after)."""
         loop = self.loop
-        plant, faults, truth = loop.plant, loop.faults, self._truth
-        self._forces = forces = faults.forces(push, truth.t)
-        plant.apply_handle_forces(forces)
-        self._tau_h = tau_h = handle_forces_to_wheel_torques(
-            forces.left, forces.right, plant.params
-        )
-        measured, encoder_valid, pose_valid = faults.measurement(loop.sensors.read(truth))
+        self._forces = forces = loop.faults.forces(push, self._truth.t)
+        loop.plant.apply_handle_forces(forces)
+        self._tau_h = handle_forces_to_wheel_torques(forces.left, forces.right, loop.plant.params)
+
+    def sensed(self, reading: Measurement) -> Sensed:
+        """The rest of :meth:`sense` once the sensors have read the truth of :meth:`read_truth`
+        (``reading``): the reading through the faults, and the truth the oracle estimator gets."""
+        truth, tau_h = self._truth, self._tau_h
+        measured, encoder_valid, pose_valid = self.loop.faults.measurement(reading)
         oracle = TruthSample(truth.wheel_speed_left, truth.wheel_speed_right, *tau_h)
         return Sensed(measured, encoder_valid, pose_valid, oracle)
 

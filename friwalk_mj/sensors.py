@@ -37,19 +37,24 @@ Draw order per read (part of the seeded contract): encoder left, encoder right, 
 (forward), gyroscope, x, y, theta. The leftward accelerometer axis (its bias, then one draw per
 read) draws from a generator spawned from the sensors' one, so that it leaves their stream as
 it was. Zero noise figures draw nothing.
+
+``Sensors.read_batch`` reads many walkers' sensors at once, each from its own generators in
+this order, to the bit of ``read`` (for an engine that holds its walkers' states in arrays; the
+batched engine of today reads by ``read``, see ``Sensors.batch_from``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from friwalk_mj.controllers.angles import wrap_angle
+from friwalk_mj.controllers.angles import wrap_angle, wrap_angles_exact
 from friwalk_mj.controllers.estimation import EstimatorInput, EstimatorParams
-from friwalk_mj.controllers.validation import each, non_negative, positive, within
+from friwalk_mj.controllers.validation import InvalidParameter, each, non_negative, positive, within
 from friwalk_mj.plant import GroundTruth
 from friwalk_mj.walker_spec import GRAVITY
 
@@ -164,6 +169,15 @@ class Sensors:
     its floor-plane part is what the accelerometer reads of it.
     """
 
+    batch_from: ClassVar[int | None] = None
+    """:meth:`read_batch` never pays inside the batched engine, so the engine reads sensors by
+    :meth:`read`: the sensor stage cost 35-36, 18-19 and 13-13.5 us per walker-tick with it at
+    N = 8, 32 and 128 against 12, 12 and 11.5-12 us by :meth:`read` (``bench_batch``'s
+    ``batch.sensors_stage_us``, two runs). Each walker's draws stay one generator call each
+    from its own stream (4 us of :meth:`read`'s 9 us), and gathering the truths and handing
+    back the measurements cost what the arithmetic on arrays saves; the form is there for the
+    engine that keeps its walkers' state in arrays."""
+
     def __init__(
         self,
         params: SensorParams,
@@ -195,6 +209,20 @@ class Sensors:
             float(self._rng_y.normal(0.0, params.imu_accel_bias)) if params.imu_accel_bias else 0.0
         )
         self._previous: tuple[float, float, float, float, float] | None = None
+        # What read_batch takes of these sensors (the figures are frozen, the biases drawn):
+        # the slots of read's normal draws among (accel, gyro, x, y, theta), in read's order,
+        # and the constants in the order of _BATCH_CONSTANTS.
+        figures = (
+            params.imu_accel_noise, params.imu_gyro_noise,
+            params.pose_noise_xy, params.pose_noise_xy, params.pose_noise_theta,
+        )  # fmt: skip
+        slots = [i for i, figure in enumerate(figures) if figure]
+        self._normals = len(slots)
+        self._constants = (
+            self._q, *self._dither, 1.0 if self._n > 0.0 else 0.0, *self._gravity, dt,
+            self.accel_bias, self.gyro_bias, self.accel_bias_y, *figures,
+            *(slots.index(i) if i in slots else 0 for i in range(len(figures))),
+        )  # fmt: skip
 
     def _specific_force(self, truth: GroundTruth) -> tuple[float, float]:
         """(f_x, f_y) [m/s^2] over the period that ends at ``truth`` (module docstring), noise
@@ -221,6 +249,44 @@ class Sensors:
             low, width = self._dither
             angle += low + width * self._rng.random()
         return math.floor(angle / self._q + 0.5)
+
+    @property
+    def batchable(self) -> bool:
+        """Whether :meth:`read_batch` reads these sensors: this class's own reading (a
+        subclass that changes it is read by its own :meth:`read`)."""
+        cls = type(self)
+        return all(
+            getattr(cls, name) is getattr(Sensors, name)
+            for name in ("read", "_counts", "_specific_force")
+        )
+
+    @classmethod
+    def read_batch(
+        cls, sensors: Sequence[Sensors], truths: Sequence[GroundTruth]
+    ) -> list[Measurement]:
+        """:meth:`read` of N :attr:`batchable` sensors at once, each on its own ``truth``: the
+        same measurements and the same generator streams, to the bit. The draws are each
+        walker's own, from its generators in :meth:`read`'s order; the arithmetic is
+        :meth:`read`'s, in the same order, on (N,) arrays (the floor-plane gravity's sines from
+        ``math`` per element, the wrap of a noisy heading by ``wrap_angles_exact``).
+
+        Raises:
+            ValueError: a wheel angle is not finite (where :meth:`read` raises on its count);
+                nothing has changed.
+            InvalidParameter: sensors that are not batchable.
+        """
+        for s in sensors:
+            if not s.batchable:
+                raise InvalidParameter(
+                    f"{type(s).__name__} changes how sensors are read: it is read by its own "
+                    "read, not read_batch"
+                )
+        for truth in truths:
+            if not (
+                math.isfinite(truth.wheel_angle_left) and math.isfinite(truth.wheel_angle_right)
+            ):
+                raise ValueError(f"a wheel angle is not finite at t = {truth.t} s")
+        return _read_batch(sensors, truths)
 
     def read(self, truth: GroundTruth) -> Measurement:
         """Measure ``truth``; call exactly once per control period."""
@@ -260,6 +326,95 @@ class Sensors:
             truth.brake_level_right,
             float(accel_y),
         )
+
+
+_BATCH_CONSTANTS = (
+    "q", "low", "width", "dither", "g_X", "g_Y", "dt", "accel_bias", "gyro_bias",
+    "accel_bias_y", "accel_noise", "gyro_noise", "x_noise", "y_noise", "theta_noise",
+    "accel_draw", "gyro_draw", "x_draw", "y_draw", "theta_draw",
+)  # fmt: skip
+# The truth's fields read_batch takes, in this order.
+_BATCH_TRUTH = (
+    "t", "wheel_angle_left", "wheel_angle_right", "x", "y", "theta", "v", "lateral_slip",
+    "omega", "brake_level_left", "brake_level_right",
+)  # fmt: skip
+
+
+def _read_batch(sensors: Sequence[Sensors], truths: Sequence[GroundTruth]) -> list[Measurement]:
+    """:meth:`Sensors.read_batch` once its inputs are checked."""
+    n = len(sensors)
+    c = dict(zip(_BATCH_CONSTANTS, np.array([s._constants for s in sensors]).T, strict=True))
+    t, angle_l, angle_r, x, y, theta, v, u, omega, level_l, level_r = np.array(
+        [
+            (tr.t, tr.wheel_angle_left, tr.wheel_angle_right, *tr.pose, tr.v, tr.lateral_slip,
+             tr.omega, tr.brake_level_left, tr.brake_level_right)
+            for tr in truths
+        ]
+    ).T  # fmt: skip
+    # The draws, each walker's from its own generators in read's order (the stream is the
+    # same whether a generator gives its values one by one or in one call).
+    dither = np.zeros((n, 2))
+    drawn = np.zeros((n, 5))  # each walker's normal draws in its order
+    normal_y = np.zeros(n)
+    for i, s in enumerate(sensors):
+        if s._n > 0.0:
+            s._rng.random(out=dither[i])
+        if s._normals:
+            s._rng.standard_normal(out=drawn[i, : s._normals])
+        if s.params.imu_accel_noise:
+            normal_y[i] = s._rng_y.standard_normal()
+    draw = np.stack([c[k] for k in _BATCH_CONSTANTS[-5:]], axis=1).astype(np.int64)
+    normal = np.take_along_axis(drawn, draw, axis=1)  # by slot: accel, gyro, x, y, theta
+    on = c["dither"] > 0.0
+    q = c["q"]
+    counts_l = np.floor(
+        np.where(on, angle_l + (c["low"] + c["width"] * dither[:, 0]), angle_l) / q + 0.5
+    )
+    counts_r = np.floor(
+        np.where(on, angle_r + (c["low"] + c["width"] * dither[:, 1]), angle_r) / q + 0.5
+    )
+    # The floor-plane gravity in the body frame, by math's sine and cosine (read's) where the
+    # floor is tilted.
+    g_X, g_Y = c["g_X"], c["g_Y"]
+    g_x, g_y = np.zeros(n), np.zeros(n)
+    for i in np.flatnonzero((g_X != 0.0) | (g_Y != 0.0)).tolist():
+        cos, sin = math.cos(theta[i]), math.sin(theta[i])
+        g_x[i], g_y[i] = g_X[i] * cos + g_Y[i] * sin, -g_X[i] * sin + g_Y[i] * cos
+    now = np.stack([v, u, omega, g_x, g_y], axis=1)
+    before = now.copy()
+    for i, s in enumerate(sensors):
+        if s._previous is not None:
+            before[i] = s._previous
+    v0, u0, omega0, g_x0, g_y0 = before.T
+    dt = c["dt"]
+    f_x = (v - v0) / dt - 0.5 * (omega * u + omega0 * u0) - 0.5 * (g_x + g_x0)
+    f_y = (u - u0) / dt + 0.5 * (omega * v + omega0 * v0) - 0.5 * (g_y + g_y0)
+
+    def noisy(value: np.ndarray, slot: int, figure: str) -> np.ndarray:
+        sigma = c[figure]
+        return np.where(sigma != 0.0, value + (0.0 + sigma * normal[:, slot]), value)
+
+    accel = noisy(f_x + c["accel_bias"], 0, "accel_noise")
+    gyro = noisy(omega + c["gyro_bias"], 1, "gyro_noise")
+    x, y = noisy(x, 2, "x_noise"), noisy(y, 3, "y_noise")
+    theta = np.where(
+        c["theta_noise"] != 0.0,
+        wrap_angles_exact(theta + (0.0 + c["theta_noise"] * normal[:, 4])),
+        theta,
+    )
+    sigma_y = c["accel_noise"]
+    accel_y = f_y + c["accel_bias_y"]
+    accel_y = np.where(sigma_y != 0.0, accel_y + (0.0 + sigma_y * normal_y), accel_y)
+    for s, previous in zip(sensors, now.tolist(), strict=True):
+        s._previous = tuple(previous)
+    return [
+        Measurement(*row)
+        for row in zip(
+            t.tolist(), counts_l.astype(np.int64).tolist(), counts_r.astype(np.int64).tolist(),
+            accel.tolist(), gyro.tolist(), x.tolist(), y.tolist(), theta.tolist(),
+            level_l.tolist(), level_r.tolist(), accel_y.tolist(), strict=True,
+        )
+    ]  # fmt: skip
 
 
 def estimator_input(

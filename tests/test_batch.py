@@ -389,18 +389,21 @@ def test_a_vectorised_controller_that_raises_falls_back_to_per_walker_steps(
     assert calls[0] > 50
 
 
-def _counting_step_batch(monkeypatch: pytest.MonkeyPatch, cls: Any) -> list[int]:
-    """Count the walkers of each call of ``cls.step_batch`` that ran through (the form itself
-    unchanged; a call that raised, and fell back to the scalar steps, is not counted)."""
+def _counting_step_batch(
+    monkeypatch: pytest.MonkeyPatch, cls: Any, method: str = "step_batch"
+) -> list[int]:
+    """Count the walkers of each call of ``cls.step_batch`` (or ``method``) that ran through
+    (the form itself unchanged; a call that raised, and fell back to the scalar steps, is not
+    counted)."""
     sizes: list[int] = []
-    original = cls.step_batch.__func__
+    original = getattr(cls, method).__func__
 
     def counted(klass: Any, objects: Any, inputs: Any) -> Any:
         out = original(klass, objects, inputs)
         sizes.append(len(objects))
         return out
 
-    monkeypatch.setattr(cls, "step_batch", classmethod(counted))
+    monkeypatch.setattr(cls, method, classmethod(counted))
     return sizes
 
 
@@ -435,18 +438,24 @@ def test_a_class_vectorised_form_runs_from_its_batch_from_walkers(
     assert (set(sizes) == {walkers}) if vectorised else sizes == []
 
 
-@pytest.mark.parametrize("owner", ["controller", "estimator", "person"])
+@pytest.mark.parametrize("owner", ["controller", "estimator", "person", "sensors"])
 def test_a_bad_batch_from_fails_the_run_at_its_start(
     monkeypatch: pytest.MonkeyPatch, owner: str
 ) -> None:
-    """The paper controller's, the coupled estimator's and the person's classes: a bad
-    batch_from fails the assembly with the class named, not a batched tick."""
+    """The paper controller's, the coupled estimator's, the person's and the sensors'
+    classes: a bad batch_from fails the assembly with the class named, not a batched tick."""
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
     from friwalk_mj.controllers.interface import ControllerError
     from friwalk_mj.people.person import Person
+    from friwalk_mj.sensors import Sensors
 
-    cls: Any = {"controller": PaperController, "estimator": CoupledEstimator, "person": Person}
+    cls: Any = {
+        "controller": PaperController,
+        "estimator": CoupledEstimator,
+        "person": Person,
+        "sensors": Sensors,
+    }
     cls = cls[owner]
     for bad in (0, 2.5, True, "64"):
         monkeypatch.setattr(cls, "batch_from", bad)
@@ -535,6 +544,34 @@ def test_the_vectorised_person_in_the_loop_gives_the_scalar_runs(
     runs += random_runs(7, 6, 2.0)
     assert_agree(runs)
     assert len(sizes) > 100 and max(sizes) >= 8
+
+
+def test_the_vectorised_sensors_in_the_loop_give_the_scalar_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With its threshold set to 1, every registered scenario's and randomised walkers'
+    sensors are read by Sensors.read_batch in the loop (pose noise, tilted floors and sensor
+    faults included): the runs are the scalar runs. With the threshold it states (None), the
+    engine never calls it."""
+    from friwalk_mj.sensors import Sensors
+
+    base = dataclasses.replace(_short(scenarios.get("s-curve"), 0.5), plant="unicycle")
+    sizes = _counting_step_batch(monkeypatch, Sensors, "read_batch")
+    assert_agree([dataclasses.replace(base, seed=k) for k in range(4)])
+    assert sizes == []
+    monkeypatch.setattr(Sensors, "batch_from", 1)
+    runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
+    noisy = [
+        "sensors.pose_noise_xy=0.01", "sensors.pose_noise_theta=0.05",
+        "sensors.imu_accel_bias=0.02", "sensors.imu_gyro_bias=0.01",
+        "sensors.encoder_noise_deg=0", "sensors.imu_gyro_noise=0",
+    ]  # fmt: skip
+    runs += [
+        scenarios.with_overrides(run, noisy[k % 3 :: 3])
+        for k, run in enumerate(random_runs(8, 6, 2.0))
+    ]
+    assert_agree(runs)
+    assert len(sizes) > 100 and max(sizes) >= 15
 
 
 def test_a_vectorised_form_that_returns_too_few_results_fails_its_walkers_only(

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from friwalk_mj import sensors
 from friwalk_mj.controllers import allocation, brakes, following, path
 from friwalk_mj.controllers.brakes import BrakeModel, FrictionBrake, ViscousBrake, batch_kind
 from friwalk_mj.controllers.following import FollowingGains, FollowingInputs
@@ -211,10 +212,11 @@ _BANNED = {
 def test_the_vectorised_forms_use_no_numpy_transcendental_function_and_no_power() -> None:
     """numpy picks its transcendental kernels for the CPU at run time, so a vectorised form
     that used one could equal its scalar form on this machine and not on another: every
-    ``*_batch`` function (and the shared law) takes them from controllers/exact.py."""
-    root = FilePath(brakes.__file__).parent
+    ``*_batch`` function (and the shared law), in the controllers and in the simulation (the
+    person, the sensors), takes them from controllers/exact.py."""
+    roots = (FilePath(brakes.__file__).parent, FilePath(sensors.__file__).parent)
     offences = []
-    for source in sorted(root.rglob("*.py")):
+    for source in sorted(p for root in roots for p in root.rglob("*.py")):
         if source.name == "exact.py":
             continue
         tree = ast.parse(source.read_text())

@@ -15,17 +15,18 @@ every walker still running (``RunAborted("interrupted", ...)``).
 
 The tick is the scalar loop's own code in stages, each over all walkers still running
 (:func:`_observe`, :func:`_decide`, the command, the physics): the plant truth
-(``LoopRun.read_truth``), per walker; the people (:func:`_push`); the rest of the hardware
-(``LoopRun.sense_pushed``: the push through the faults, the sensors) and the estimator's input,
-per walker; the estimators (:func:`_estimate`); the rest of the on-board observation
+(``LoopRun.read_truth``), per walker; the people (:func:`_push`); the push through the faults
+onto the handles (``LoopRun.apply_push``), per walker; the sensors (:func:`_read`); the
+reading through the faults (``LoopRun.sensed``) and the estimator's input, per walker; the
+estimators (:func:`_estimate`); the rest of the on-board observation
 (``Onboard.observe_estimate``: monitor, the controller's view), per walker; the controllers
 (:func:`_decide`); the command, record and completion (``LoopRun.act(..., integrate=False)``,
-per walker); the physics (one batched call). The people, the estimators and the controllers go
-by class (:func:`_grouped`): a class with the vectorised form ``step_batch``
+per walker); the physics (one batched call). The people, the sensors, the estimators and the
+controllers go by class (:func:`_grouped`): a class with the vectorised form ``step_batch``
 (``controllers.interface.BatchController``, ``CoupledEstimator.step_batch``,
-``Person.step_batch``) in one call for its walkers when they are at least its
-``batch_from``; every other one, a user's scalar controller say, by its own ``step`` per
-walker. The integration is all that is taken out of the scalar tick, so the batched run is the
+``Person.step_batch``; the sensors' is ``Sensors.read_batch``) in one call for its walkers
+when they are at least its ``batch_from``; every other one, a user's scalar controller say, by
+its own ``step`` (``read``) per walker. The integration is all that is taken out of the scalar tick, so the batched run is the
 scalar run: ``tests/test_batch.py`` checks every metric to 1e-9 relative and every per-tick
 series to 1e-9 absolute on every registered
 scenario and on randomised ones (measured: identical to the bit).
@@ -81,6 +82,7 @@ def _grouped(
     owner: Callable[[_Walker], object],
     scalar: Callable[[_Walker, Any], object],
     vectorised: Callable[[Callable[..., Any], list[Any], list[Any]], Sequence[object]],
+    method: str = "step_batch",
 ) -> dict[int, object]:
     """A stage of the tick over ``members`` (walker index, input): each walker's output, or
     the exception its ``scalar`` step raised. The objects (``owner`` of each walker: its
@@ -89,12 +91,13 @@ def _grouped(
     class's ``batch_from``; should that call raise (leaving every state as it was), those
     walkers take their ``scalar`` steps one by one, so that the walker whose step fails fails
     alone; should it return a result too few or too many (its states moved, whose result is
-    lost), each of its walkers fails with that error. Each walker's wall time gets its share
+    lost), each of its walkers fails with that error. ``method``: the vectorised form's name
+    (the sensors': ``read_batch``). Each walker's wall time gets its share
     of the calls it was in."""
     outs: dict[int, object] = {}
     groups: dict[Callable[..., Any] | None, list[tuple[int, Any]]] = {}
     for i, payload in members:
-        groups.setdefault(batch_step(owner(walkers[i])), []).append((i, payload))
+        groups.setdefault(batch_step(owner(walkers[i]), method), []).append((i, payload))
     for batched, group in groups.items():
         objects = [owner(walkers[i]) for i, _ in group]
         fewest = None if batched is None else batch_from(objects[0])
@@ -105,7 +108,7 @@ def _grouped(
                 results = vectorised(batched, objects, [payload for _, payload in group])
                 if len(results) != len(group):  # states moved, results lost: these runs fail
                     broken = RuntimeError(
-                        f"{type(objects[0]).__name__}.step_batch gave {len(results)} results "
+                        f"{type(objects[0]).__name__}.{method} gave {len(results)} results "
                         f"for {len(group)} walkers"
                     )
                     results = [broken] * len(group)
@@ -164,6 +167,21 @@ def _push(
     )
 
 
+def _read(
+    walkers: Sequence[_Walker], truths: Sequence[tuple[int, GroundTruth]]
+) -> dict[int, object]:
+    """The sensor stage (:func:`_grouped`, by ``Sensors.read_batch``): each walker's sensors'
+    reading of its truth, or the exception their ``read`` raises."""
+    return _grouped(
+        walkers,
+        truths,
+        lambda w: w.loop.sensors,
+        lambda w, truth: w.loop.sensors.read(truth),
+        lambda read, sensors, seen: read(sensors, seen),
+        method="read_batch",
+    )
+
+
 def _estimate(
     walkers: Sequence[_Walker], inputs: Sequence[tuple[int, EstimatorInput]]
 ) -> dict[int, object]:
@@ -194,16 +212,30 @@ def _observe(walkers: Sequence[_Walker], active: Sequence[int]) -> list[tuple[in
             w.aborted = ("failed", error)
         w.wall += time.perf_counter() - start
     pushes = _push(walkers, truths)
-    sensed: list[tuple[int, Sensed]] = []
-    inputs: list[tuple[int, EstimatorInput]] = []
-    for i, _ in truths:
+    pushed: list[tuple[int, GroundTruth]] = []
+    for i, truth in truths:
         w, push = walkers[i], pushes[i]
         if isinstance(push, Exception):
             w.aborted = ("failed", push)
             continue
         start = time.perf_counter()
         try:
-            reading = w.run.sense_pushed(push)  # type: ignore[arg-type]
+            w.run.apply_push(push)  # type: ignore[arg-type]
+            pushed.append((i, truth))
+        except Exception as error:
+            w.aborted = ("failed", error)
+        w.wall += time.perf_counter() - start
+    readings = _read(walkers, pushed)
+    sensed: list[tuple[int, Sensed]] = []
+    inputs: list[tuple[int, EstimatorInput]] = []
+    for i, _ in pushed:
+        w, measurement = walkers[i], readings[i]
+        if isinstance(measurement, Exception):
+            w.aborted = ("failed", measurement)
+            continue
+        start = time.perf_counter()
+        try:
+            reading = w.run.sensed(measurement)  # type: ignore[arg-type]
             inp = w.loop.onboard.estimator_input(
                 reading.measured, reading.encoder_valid, reading.oracle
             )
