@@ -25,7 +25,7 @@
   cProfile's distortion): inclusive wall time per walker-tick of each piece of the batched tick,
   timed by wrapping its method with a clock for one run of ``run_loops`` (about 0.1 us per
   wrapped call, included), against the same run's wall time per walker-tick.
-- The controller, estimator, person and sensor stages inside the loop at N = 8, 32, 128 (the
+- The controller, estimator, person, sensor and monitor stages inside the loop at N = 8, 32, 128 (the
   same clock): the scalar steps against one vectorised call (``step_batch``; the sensors'
   ``read_batch``), the class's ``batch_from`` set above and below N, where the physics between
   two calls leaves the caches cold: what each class's ``batch_from`` rests on.
@@ -245,8 +245,9 @@ def _pieces() -> list[tuple[str, Any, str]]:
         ("    sensor", sensors.Sensors, "read"),
         ("  estimators", batch_loop, "_estimate"),
         ("    estimator", CoupledEstimator, "step"),
-        ("  onboard_observe", onboard.Onboard, "observe_estimate"),
-        ("    monitor", onboard, "monitor_step"),
+        ("  monitors", batch_loop, "_monitor"),
+        ("    monitor", onboard.Monitor, "step"),
+        ("  observe_health", onboard.Onboard, "observe_health"),
         ("controller", batch_loop, "_decide"),
         ("act", loop.LoopRun, "act"),
         ("  command", onboard.Onboard, "command"),
@@ -471,6 +472,7 @@ def run(quick: bool = False) -> list[Result]:
         results.append(report(f"batch.tick_us.n32.{name.strip()}", value, "us"))
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
+    from friwalk_mj.onboard import Monitor
     from friwalk_mj.people.person import Person
     from friwalk_mj.sensors import Sensors
 
@@ -479,6 +481,7 @@ def run(quick: bool = False) -> list[Result]:
         ("estimator", "  estimators", CoupledEstimator),
         ("person", "  people", Person),
         ("sensors", "  sensors", Sensors),
+        ("monitor", "  monitors", Monitor),
     )
     for n in PAPER_SIZES:
         ticks = max(20, (400 if quick else 6400) // n)

@@ -71,10 +71,14 @@ recovery, and every brake-fault mode (matched, probing, confirming).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
-from friwalk_mj.controllers.angles import wrap_angle
+import numpy as np
+
+from friwalk_mj.controllers import exact
+from friwalk_mj.controllers.angles import wrap_angle, wrap_angles_exact
 from friwalk_mj.controllers.brakes import BrakeModel
 from friwalk_mj.controllers.validation import each, in_range, integer, positive, within
 from friwalk_mj.controllers.walker import WalkerParams, body_velocity
@@ -467,3 +471,179 @@ def safe_levels(
         step = params.release_rate * dt
         return max(_clean(previous[0]) - step, 0.0), max(_clean(previous[1]) - step, 0.0)
     return _clean(levels[0]), _clean(levels[1])
+
+
+class MonitorSetup:
+    """What a walker's monitor is fixed to for a run (the arguments of :func:`monitor_step`
+    other than the state and the inputs), with what :func:`monitor_step_batch` takes of them.
+
+    Args:
+        params: the thresholds; walker: the walker's parameters; dt: the control period [s];
+        brake: the walker's brake model.
+    """
+
+    def __init__(
+        self, params: MonitorParams, walker: WalkerParams, dt: float, brake: BrakeModel
+    ) -> None:
+        self.params, self.walker, self.dt, self.brake = params, walker, dt, brake
+        self.cap = brake_fault_cap(params, walker, brake)
+        tau = brake.time_constant
+        # In the order of _SETUP; the decay exp(-dt / tau_b) from math, as monitor_step takes it.
+        self.row = (
+            walker.r, walker.d, dt, params.consistency_threshold,
+            float(params.consistency_ticks), params.pose_gate_xy, params.pose_gate_theta,
+            params.max_dead_reckoning, params.brake_mismatch, params.push_spike_torque,
+            params.recovery_time, math.exp(-dt / tau) if tau > 0.0 else 0.0,
+            1.0 if tau > 0.0 else 0.0,
+        )  # fmt: skip
+
+
+_NO_POSE = (0.0, 0.0, 0.0)
+
+
+def monitor_step_batch(
+    setups: Sequence[MonitorSetup],
+    states: Sequence[MonitorState],
+    inputs: Sequence[MonitorInputs],
+) -> tuple[list[MonitorState], list[Health]]:
+    """:func:`monitor_step` of N walkers at once, each with its own setup, state and inputs:
+    the same next states and health, to the bit.
+
+    The checks are :func:`monitor_step`'s operations in the same order on (N,) arrays, every
+    branch evaluated and the one the scalar step takes selected by the same comparison; the
+    dead-reckoning prediction's cosine and sine and the gate's ``hypot`` from ``math`` per
+    element (``controllers.exact``), the wraps by ``wrap_angles_exact``. A walker whose brake
+    response has to move (a brake missed its level, or a brake-fault mode) takes
+    :func:`brake_response_step` itself, as :func:`monitor_step` does.
+    """
+    n = len(states)
+    if not (len(setups) == len(inputs) == n):
+        raise ValueError(
+            f"monitor_step_batch got {len(setups)} setups, {n} states and {len(inputs)} inputs"
+        )
+    if n == 0:
+        return [], []
+    with np.errstate(all="ignore"):  # Python's floats do not warn on inf - inf, nor do these
+        return _monitor_step_batch(setups, states, inputs)
+
+
+def _monitor_step_batch(
+    setups: Sequence[MonitorSetup],
+    states: Sequence[MonitorState],
+    inputs: Sequence[MonitorInputs],
+) -> tuple[list[MonitorState], list[Health]]:
+    n = len(states)
+    (r, d, dt, threshold, ticks, gate_xy, gate_theta, max_dead, brake_mismatch, spike_torque,
+     recovery, decay, lagged) = np.array([setup.row for setup in setups]).T  # fmt: skip
+    t, prior_x, prior_y, prior_th, has_prior, count, dead_since, fault_until, e_l, e_r = np.array(
+        [
+            (s.t, *(s.pose if s.pose is not None else _NO_POSE), s.pose is not None,
+             s.encoder_count, math.nan if s.dead_reckoning_since is None
+             else s.dead_reckoning_since, s.sensor_fault_until, *s.expected)
+            for s in states
+        ]
+    ).T  # fmt: skip
+    (valid, x, y, th, has_pose, gyro, w_l, w_r, tau_l, tau_r, c_l, c_r, a_l, a_r) = np.array(
+        [
+            (i.encoder_valid, *(i.pose if i.pose is not None else _NO_POSE), i.pose is not None,
+             i.gyro_z, i.wheel_speed_left, i.wheel_speed_right, i.tau_h_left, i.tau_h_right,
+             *i.commanded, *i.applied)
+            for i in inputs
+        ]
+    ).T  # fmt: skip
+    valid, has_pose, has_prior = valid != 0.0, has_pose != 0.0, has_prior != 0.0
+
+    v = r * (w_r + w_l) / 2.0  # body_velocity's operations
+    omega = r * (w_r - w_l) / d
+    finite_speeds = np.isfinite(v) & np.isfinite(omega)
+    mismatch = ~valid | ~finite_speeds | (np.isfinite(gyro) & (np.abs(omega - gyro) > threshold))
+    count = np.where(mismatch, count + 1.0, 0.0)
+    encoder_fault = ~valid | (count >= ticks)
+
+    hold = encoder_fault | ~finite_speeds
+    pred_x = np.where(hold, prior_x, prior_x + v * exact.cos(prior_th) * dt)
+    pred_y = np.where(hold, prior_y, prior_y + v * exact.sin(prior_th) * dt)
+    pred_th = np.where(hold, prior_th, wrap_angles_exact(prior_th + omega * dt))
+    pose_ok = has_pose & np.isfinite(x) & np.isfinite(y) & np.isfinite(th)
+    off_gate = has_prior & (
+        (exact.hypot(x - pred_x, y - pred_y) > gate_xy)
+        | (np.abs(wrap_angles_exact(th - pred_th)) > gate_theta)
+    )
+    rejected = ~pose_ok | off_gate
+    has_accepted = ~rejected | has_prior
+    acc_x, acc_y, acc_th = (
+        np.where(rejected, p, m) for p, m in ((pred_x, x), (pred_y, y), (pred_th, th))
+    )
+    dead_since = np.where(rejected, np.where(np.isnan(dead_since), t, dead_since), math.nan)
+    localisation_fault = ~has_accepted | (~np.isnan(dead_since) & (t - dead_since >= max_dead))
+    # Dead reckoning has drifted past trust: take the fix as it is and start over from it.
+    restart = localisation_fault & pose_ok
+    acc_x, acc_y, acc_th = (
+        np.where(restart, m, a) for m, a in ((x, acc_x), (y, acc_y), (th, acc_th))
+    )
+    dead_since = np.where(restart, math.nan, dead_since)
+
+    c_l = np.where(lagged != 0.0, c_l + (e_l - c_l) * decay, c_l)
+    c_r = np.where(lagged != 0.0, c_r + (e_r - c_r) * decay, c_r)
+    missed_l = ~(np.abs(a_l - c_l) <= brake_mismatch)
+    missed_r = ~(np.abs(a_r - c_r) <= brake_mismatch)
+    responses = [s.brake for s in states]
+    levels: list[tuple[float, float] | None] = [None] * n
+    quiet = [b.mode == "guided" and not b.misses for b in responses]
+    for k in np.flatnonzero(missed_l | missed_r | ~np.array(quiet)).tolist():
+        setup, inp = setups[k], inputs[k]
+        responses[k], levels[k] = brake_response_step(
+            setup.params,
+            setup.dt,
+            setup.brake.time_constant,
+            responses[k],
+            (bool(missed_l[k]), bool(missed_r[k])),
+            inp.commanded,
+            inp.applied,
+            setup.cap,
+        )
+
+    sensor_fault = encoder_fault | localisation_fault
+    fault_until = np.where(sensor_fault, t + recovery, fault_until)
+    released = sensor_fault | (t < fault_until)
+    spike = ~(mismatch | released) & ~(
+        (np.abs(tau_l) <= spike_torque) & (np.abs(tau_r) <= spike_torque)
+    )
+
+    new_states, healths = [], []
+    for (k, response, held, t_next, has, p_x, p_y, p_th, n_enc, since, until, exp_l, exp_r,
+         enc, loc, spiked, rej, rel) in zip(
+        range(n), responses, levels, (t + dt).tolist(), has_accepted.tolist(), acc_x.tolist(),
+        acc_y.tolist(), acc_th.tolist(), count.astype(np.int64).tolist(), dead_since.tolist(),
+        fault_until.tolist(), c_l.tolist(), c_r.tolist(), encoder_fault.tolist(),
+        localisation_fault.tolist(), spike.tolist(), rejected.tolist(), released.tolist(),
+        strict=True,
+    ):  # fmt: skip
+        del k
+        pose = (p_x, p_y, p_th) if has else None
+        healths.append(
+            Health(
+                pose=pose,
+                encoder_fault=enc,
+                localisation_fault=loc,
+                brake_fault=response.mode in ("matched", "probing"),
+                push_spike=spiked,
+                pose_rejected=rej,
+                released=rel,
+                degraded=rel or held is not None,
+                brake_levels=held,
+                brake_mode=response.mode,
+            )
+        )
+        new_states.append(
+            MonitorState(
+                t=t_next,
+                pose=pose,
+                encoder_count=n_enc,
+                dead_reckoning_since=None if math.isnan(since) else since,
+                sensor_fault_until=until,
+                expected=(exp_l, exp_r),
+                brake=response,
+            )
+        )
+    return new_states, healths

@@ -10,8 +10,8 @@ plant, the person, the sensors and the injected faults.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from typing import NamedTuple
+from collections.abc import Mapping, Sequence
+from typing import ClassVar, NamedTuple
 
 from friwalk_mj.controllers.estimation import Estimate, Estimator, EstimatorInput, TruthSample
 from friwalk_mj.controllers.interface import (
@@ -26,8 +26,10 @@ from friwalk_mj.controllers.monitor import (
     Health,
     MonitorInputs,
     MonitorParams,
+    MonitorSetup,
     initial_monitor_state,
     monitor_step,
+    monitor_step_batch,
     safe_levels,
 )
 from friwalk_mj.controllers.walker import body_velocity
@@ -76,6 +78,43 @@ class _HeldLevels:
         return out[0], out[1]
 
 
+class Monitor:
+    """A run's safety monitor: its setup (``controllers.monitor.MonitorSetup``) and its state
+    between ticks, stepped by the pure ``monitor_step`` (:meth:`step`) or, for many walkers at
+    once, ``monitor_step_batch`` (:meth:`step_batch`, to the bit of :meth:`step`)."""
+
+    batch_from: ClassVar[int | None] = None
+    """:meth:`step_batch` never paid inside the batched engine, so the engine steps monitors
+    by :meth:`step`: the monitor stage cost 33-34, 15-16 and 9.8-10 us per walker-tick with it
+    at N = 8, 32 and 128 against 10-11, 9 and 9 us by :meth:`step` (``bench_batch``'s
+    ``batch.monitor_stage_us``, two runs): a fixed ~0.2 ms per call, and gathering the states
+    and inputs and building each walker's state and health cost about what the checks on
+    arrays save. The form is there for the engine that keeps its walkers' state in arrays."""
+
+    def __init__(self, setup: MonitorSetup) -> None:
+        self.setup = setup
+        self.state = initial_monitor_state()
+
+    def step(self, inputs: MonitorInputs) -> Health:
+        """One tick's evidence checked; this tick's health."""
+        s = self.setup
+        self.state, health = monitor_step(s.params, s.walker, s.dt, self.state, inputs, s.brake)
+        return health
+
+    @classmethod
+    def step_batch(
+        cls, monitors: Sequence[Monitor], inputs: Sequence[MonitorInputs]
+    ) -> list[Health]:
+        """:meth:`step` of N monitors at once, each on its own ``inputs``; the states are
+        written back only once every walker's is computed."""
+        states, healths = monitor_step_batch(
+            [m.setup for m in monitors], [m.state for m in monitors], inputs
+        )
+        for monitor, state in zip(monitors, states, strict=True):
+            monitor.state = state
+        return healths
+
+
 class Onboard:
     """Estimator, monitor and controller of one run, with their explicit states.
 
@@ -98,9 +137,10 @@ class Onboard:
         self._estimator = estimator
         self._monitor_params = monitor
         self._controller = controller
-        for part in (controller, estimator):  # a bad batch_from fails the run here, not a tick
+        self._monitor = Monitor(MonitorSetup(monitor, context.walker, context.dt, context.brake))
+        # A bad batch_from fails the run here, not a tick.
+        for part in (controller, estimator, self._monitor):
             batch_from(part)
-        self._monitor = initial_monitor_state()
         self._last_estimate = Estimate(0.0, 0.0, 0.0, 0.0)
         self._restart = False
         self._encoder_fault = False
@@ -148,6 +188,12 @@ class Onboard:
         return self.observe_estimate(measured, encoder_valid, pose_valid, estimate)
 
     @property
+    def monitor(self) -> Monitor:
+        """The run's safety monitor (what :meth:`observe_estimate` steps on
+        :meth:`monitor_inputs`)."""
+        return self._monitor
+
+    @property
     def estimator(self) -> Estimator:
         """The run's estimator (what :meth:`observe` steps on :meth:`estimator_input`)."""
         return self._estimator
@@ -176,39 +222,50 @@ class Onboard:
     ) -> Observation:
         """The rest of :meth:`observe` once the estimator has stepped on what
         :meth:`estimator_input` gave (``estimate``; None without a valid encoder reading, when
-        the last estimate stands): the monitor, then the controller's observation."""
-        ctx = self._context
-        feedback = self._feedback
+        the last estimate stands): the monitor, then the controller's observation. It is
+        :meth:`monitor_inputs`, the monitor's step and :meth:`observe_health` (a batched engine
+        steps many walkers' monitors between the two)."""
+        inputs = self.monitor_inputs(measured, encoder_valid, pose_valid, estimate)
+        return self.observe_health(measured, self._monitor.step(inputs))
+
+    def monitor_inputs(
+        self,
+        measured: Measurement,
+        encoder_valid: bool,
+        pose_valid: bool,
+        estimate: Estimate | None,
+    ) -> MonitorInputs:
+        """The monitor's evidence this tick: the estimate (the last one without a valid
+        encoder reading, and the estimator restarts at the next), the measured pose, the gyro
+        and the brakes' command and feedback."""
         if encoder_valid:
             if estimate is None:
                 raise ValueError("an encoder reading came but the estimator gave no estimate")
             self._last_estimate = estimate
         else:
             estimate, self._restart = self._last_estimate, True
-        self._monitor, health = monitor_step(
-            self._monitor_params,
-            ctx.walker,
-            ctx.dt,
-            self._monitor,
-            MonitorInputs(
-                encoder_valid=encoder_valid,
-                pose=(measured.x, measured.y, measured.theta) if pose_valid else None,
-                gyro_z=measured.gyro_z,
-                wheel_speed_left=estimate.wheel_speed_left,
-                wheel_speed_right=estimate.wheel_speed_right,
-                tau_h_left=estimate.tau_h_left,
-                tau_h_right=estimate.tau_h_right,
-                commanded=(self._command.level_left, self._command.level_right),
-                applied=feedback,
-            ),
-            ctx.brake,
+        return MonitorInputs(
+            encoder_valid=encoder_valid,
+            pose=(measured.x, measured.y, measured.theta) if pose_valid else None,
+            gyro_z=measured.gyro_z,
+            wheel_speed_left=estimate.wheel_speed_left,
+            wheel_speed_right=estimate.wheel_speed_right,
+            tau_h_left=estimate.tau_h_left,
+            tau_h_right=estimate.tau_h_right,
+            commanded=(self._command.level_left, self._command.level_right),
+            applied=self._feedback,
         )
+
+    def observe_health(self, measured: Measurement, health: Health) -> Observation:
+        """The rest of :meth:`observe_estimate` once the monitor has checked
+        :meth:`monitor_inputs` (``health``): the controller's observation from the pose the
+        monitor accepted and the last estimate."""
         if self._encoder_fault and not health.encoder_fault:
             self._restart = True  # the filter saw bad counts: start it again from the next reading
         self._encoder_fault = health.encoder_fault
         self._health = health
         pose = health.pose if health.pose is not None else (measured.x, measured.y, measured.theta)
-        return self._observe(measured.t, pose, estimate)
+        return self._observe(measured.t, pose, self._last_estimate)
 
     def decide(self, obs: Observation) -> object:
         """The run's controller's output for ``obs``.

@@ -438,15 +438,16 @@ def test_a_class_vectorised_form_runs_from_its_batch_from_walkers(
     assert (set(sizes) == {walkers}) if vectorised else sizes == []
 
 
-@pytest.mark.parametrize("owner", ["controller", "estimator", "person", "sensors"])
+@pytest.mark.parametrize("owner", ["controller", "estimator", "person", "sensors", "monitor"])
 def test_a_bad_batch_from_fails_the_run_at_its_start(
     monkeypatch: pytest.MonkeyPatch, owner: str
 ) -> None:
-    """The paper controller's, the coupled estimator's, the person's and the sensors'
-    classes: a bad batch_from fails the assembly with the class named, not a batched tick."""
+    """The paper controller's, the coupled estimator's, the person's, the sensors' and the
+    monitor's classes: a bad batch_from fails the assembly with the class named, not a batched tick."""
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
     from friwalk_mj.controllers.interface import ControllerError
+    from friwalk_mj.onboard import Monitor
     from friwalk_mj.people.person import Person
     from friwalk_mj.sensors import Sensors
 
@@ -455,6 +456,7 @@ def test_a_bad_batch_from_fails_the_run_at_its_start(
         "estimator": CoupledEstimator,
         "person": Person,
         "sensors": Sensors,
+        "monitor": Monitor,
     }
     cls = cls[owner]
     for bad in (0, 2.5, True, "64"):
@@ -569,6 +571,32 @@ def test_the_vectorised_sensors_in_the_loop_give_the_scalar_runs(
     runs += [
         scenarios.with_overrides(run, noisy[k % 3 :: 3])
         for k, run in enumerate(random_runs(8, 6, 2.0))
+    ]
+    assert_agree(runs)
+    assert len(sizes) > 100 and max(sizes) >= 15
+
+
+def test_the_vectorised_monitor_in_the_loop_gives_the_scalar_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With its threshold lowered to 1, every registered scenario's and randomised walkers'
+    monitors (encoder bursts, stuck brakes, localisation faults and pose noise among them) go
+    through Monitor.step_batch in the loop: the runs are the scalar runs."""
+    from friwalk_mj.onboard import Monitor
+
+    monkeypatch.setattr(Monitor, "batch_from", 1)
+    sizes = _counting_step_batch(monkeypatch, Monitor)
+    runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
+    located = [
+        [],
+        ["faults.localisation.kind=dropout", "faults.localisation.start=0.3",
+         "monitor.max_dead_reckoning=0.4", "sensors.pose_noise_xy=0.01"],
+        ["faults.localisation.kind=jump", "faults.localisation.start=0.3",
+         "faults.localisation.jump_theta=0.3"],
+    ]  # fmt: skip
+    runs += [
+        scenarios.with_overrides(run, located[k % 3])
+        for k, run in enumerate(random_runs(9, 6, 2.0))
     ]
     assert_agree(runs)
     assert len(sizes) > 100 and max(sizes) >= 15

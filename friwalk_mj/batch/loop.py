@@ -18,13 +18,14 @@ The tick is the scalar loop's own code in stages, each over all walkers still ru
 (``LoopRun.read_truth``), per walker; the people (:func:`_push`); the push through the faults
 onto the handles (``LoopRun.apply_push``), per walker; the sensors (:func:`_read`); the
 reading through the faults (``LoopRun.sensed``) and the estimator's input, per walker; the
-estimators (:func:`_estimate`); the rest of the on-board observation
-(``Onboard.observe_estimate``: monitor, the controller's view), per walker; the controllers
+estimators (:func:`_estimate`); the monitor's evidence (``Onboard.monitor_inputs``), per
+walker; the monitors (:func:`_monitor`); the controller's view (``Onboard.observe_health``),
+per walker; the controllers
 (:func:`_decide`); the command, record and completion (``LoopRun.act(..., integrate=False)``,
-per walker); the physics (one batched call). The people, the sensors, the estimators and the
-controllers go by class (:func:`_grouped`): a class with the vectorised form ``step_batch``
+per walker); the physics (one batched call). The people, the sensors, the estimators, the
+monitors and the controllers go by class (:func:`_grouped`): a class with the vectorised form ``step_batch``
 (``controllers.interface.BatchController``, ``CoupledEstimator.step_batch``,
-``Person.step_batch``; the sensors' is ``Sensors.read_batch``) in one call for its walkers
+``Person.step_batch``, ``Monitor.step_batch``; the sensors' is ``Sensors.read_batch``) in one call for its walkers
 when they are at least its ``batch_from``; every other one, a user's scalar controller say, by
 its own ``step`` (``read``) per walker. The integration is all that is taken out of the scalar tick, so the batched run is the
 scalar run: ``tests/test_batch.py`` checks every metric to 1e-9 relative and every per-tick
@@ -47,6 +48,7 @@ from friwalk_mj.controllers.interface import (
     batch_from,
     batch_step,
 )
+from friwalk_mj.controllers.monitor import MonitorInputs
 from friwalk_mj.loop import (
     BlockSink,
     ClosedLoop,
@@ -196,12 +198,28 @@ def _estimate(
     )
 
 
+def _monitor(
+    walkers: Sequence[_Walker], evidence: Sequence[tuple[int, MonitorInputs]]
+) -> dict[int, object]:
+    """The monitor stage (:func:`_grouped`): each walker's health on its evidence, or the
+    exception its monitor's ``step`` raises."""
+    return _grouped(
+        walkers,
+        evidence,
+        lambda w: w.loop.onboard.monitor,
+        lambda w, inp: w.loop.onboard.monitor.step(inp),
+        lambda step, monitors, seen: step(monitors, seen),
+    )
+
+
 def _observe(walkers: Sequence[_Walker], active: Sequence[int]) -> list[tuple[int, Observation]]:
     """The observation stage of the walkers ``active``: the truth per walker, the people
-    (:func:`_push`), the rest of the hardware (``LoopRun.sense_pushed``) and the estimator's
-    input per walker, the estimators (:func:`_estimate`), the rest of the on-board observation
-    (``Onboard.observe_estimate``) per walker. Those that fail are marked so (``aborted``) and
-    left out."""
+    (:func:`_push`), the push through the faults per walker (``LoopRun.apply_push``), the
+    sensors (:func:`_read`), the reading through the faults (``LoopRun.sensed``) and the
+    estimator's input per walker, the estimators (:func:`_estimate`), the monitor's evidence
+    per walker (``Onboard.monitor_inputs``), the monitors (:func:`_monitor`), the controller's
+    view per walker (``Onboard.observe_health``). Those that fail are marked so (``aborted``)
+    and left out."""
     truths: list[tuple[int, GroundTruth]] = []
     for i in active:
         w = walkers[i]
@@ -246,7 +264,7 @@ def _observe(walkers: Sequence[_Walker], active: Sequence[int]) -> list[tuple[in
             w.aborted = ("failed", error)
         w.wall += time.perf_counter() - start
     estimates = _estimate(walkers, inputs)
-    observed: list[tuple[int, Observation]] = []
+    evidence: list[tuple[int, MonitorInputs]] = []
     for i, reading in sensed:
         w = walkers[i]
         estimate: Any = estimates.get(i)  # an Estimate, None (no reading) or the step's error
@@ -256,8 +274,23 @@ def _observe(walkers: Sequence[_Walker], active: Sequence[int]) -> list[tuple[in
         start = time.perf_counter()
         measured, encoder_valid, pose_valid, _ = reading
         try:
-            obs = w.loop.onboard.observe_estimate(measured, encoder_valid, pose_valid, estimate)
-            observed.append((i, obs))
+            evidence.append(
+                (i, w.loop.onboard.monitor_inputs(measured, encoder_valid, pose_valid, estimate))
+            )
+        except Exception as error:
+            w.aborted = ("failed", error)
+        w.wall += time.perf_counter() - start
+    healths = _monitor(walkers, evidence)
+    measurements = {i: reading.measured for i, reading in sensed}
+    observed: list[tuple[int, Observation]] = []
+    for i, _ in evidence:
+        w, health = walkers[i], healths[i]
+        if isinstance(health, Exception):
+            w.aborted = ("failed", health)
+            continue
+        start = time.perf_counter()
+        try:
+            observed.append((i, w.loop.onboard.observe_health(measurements[i], health)))  # type: ignore[arg-type]
         except Exception as error:
             w.aborted = ("failed", error)
         w.wall += time.perf_counter() - start
