@@ -25,10 +25,11 @@
   cProfile's distortion): inclusive wall time per walker-tick of each piece of the batched tick,
   timed by wrapping its method with a clock for one run of ``run_loops`` (about 0.1 us per
   wrapped call, included), against the same run's wall time per walker-tick.
-- The controller, estimator, person, sensor and monitor stages inside the loop at N = 8, 32, 128 (the
-  same clock): the scalar steps against one vectorised call (``step_batch``; the sensors'
-  ``read_batch``), the class's ``batch_from`` set above and below N, where the physics between
-  two calls leaves the caches cold: what each class's ``batch_from`` rests on.
+- The controller, estimator, person, sensor, monitor and truth stages inside the loop at
+  N = 8, 32, 128 (the same clock): the scalar steps against one vectorised call
+  (``step_batch``; the sensors' ``read_batch``, the MuJoCo plants' ``truth_batch``), the
+  class's ``batch_from`` set above and below N, where the physics between two calls leaves the
+  caches cold: what each class's ``batch_from`` rests on.
 
 ``python -m friwalk_mj.benchmarks.bench_batch --profile`` prints the cProfile of a batched loop
 at N = 32.
@@ -230,7 +231,7 @@ def _per_walker_tick_us(walker_ticks: int, *runs: Callable[[], None]) -> list[fl
 def _pieces() -> list[tuple[str, Any, str]]:
     """(figure name, owner, attribute) of the tick's pieces that :func:`tick_pieces` times, in
     the order of a tick; indented names are parts of the piece above them."""
-    from friwalk_mj import loop, metrics, mujoco_plant, onboard, sensors
+    from friwalk_mj import loop, metrics, onboard, sensors
     from friwalk_mj.batch import loop as batch_loop
     from friwalk_mj.batch import physics
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
@@ -238,7 +239,7 @@ def _pieces() -> list[tuple[str, Any, str]]:
 
     return [
         ("observe", batch_loop, "_observe"),
-        ("  truth", mujoco_plant.MujocoPlant, "truth"),
+        ("  truth", physics.PlantSet, "truths"),
         ("  people", batch_loop, "_push"),
         ("    person", Person, "step"),
         ("  sensors", batch_loop, "_read"),
@@ -472,6 +473,7 @@ def run(quick: bool = False) -> list[Result]:
         results.append(report(f"batch.tick_us.n32.{name.strip()}", value, "us"))
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
+    from friwalk_mj.mujoco_plant import MujocoPlant
     from friwalk_mj.onboard import Monitor
     from friwalk_mj.people.person import Person
     from friwalk_mj.sensors import Sensors
@@ -482,6 +484,7 @@ def run(quick: bool = False) -> list[Result]:
         ("person", "  people", Person),
         ("sensors", "  sensors", Sensors),
         ("monitor", "  monitors", Monitor),
+        ("truth", "  truth", MujocoPlant),
     )
     for n in PAPER_SIZES:
         ticks = max(20, (400 if quick else 6400) // n)

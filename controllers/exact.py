@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["cos", "cube", "elementwise", "hypot", "sin", "tanh"]
+__all__ = ["atan2", "cos", "cube", "elementwise", "hypot", "sin", "tanh"]
 
 
 def elementwise(fn: Callable[[float], float], x: np.ndarray) -> np.ndarray:
@@ -57,6 +57,13 @@ def cos(x: np.ndarray) -> np.ndarray:
 def tanh(x: np.ndarray) -> np.ndarray:
     """``math.tanh`` of each element."""
     return elementwise(math.tanh, x)
+
+
+def atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``math.atan2`` of each pair of elements of two float arrays of one shape (total: it
+    raises for no float)."""
+    out = list(map(math.atan2, y.ravel().tolist(), x.ravel().tolist()))
+    return np.array(out, dtype=float).reshape(y.shape)
 
 
 def hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -275,10 +275,11 @@ class LoopRun:
         self.apply_push(self.loop.person.step(self.read_truth()))
         return self.sensed(self.loop.sensors.read(self._truth))
 
-    def read_truth(self) -> GroundTruth:
+    def read_truth(self, truth: GroundTruth | None = None) -> GroundTruth:
         """The plant's state at the start of the tick (what the person sees and the tick
-        records)."""
-        self._truth = truth = self.loop.plant.truth()
+        records): its ``truth()``, or ``truth`` when given (a batched engine computes many
+        plants' at once)."""
+        self._truth = truth = self.loop.plant.truth() if truth is None else truth
         return truth
 
     def apply_push(self, push: HandleForces) -> None:

@@ -38,12 +38,15 @@ gravity, compiled by :func:`~friwalk_mj.model.load_model`; ``params`` include th
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import ClassVar, TypeVar
 
 import mujoco
 import numpy as np
 
 from friwalk_mj import model as names
+from friwalk_mj.controllers import exact
 from friwalk_mj.controllers.brakes import BrakeModel, FrictionBrake, ViscousBrake
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.controllers.walker import WalkerParams, handle_forces_to_wheel_torques
@@ -58,11 +61,12 @@ from friwalk_mj.plant import (
 )
 from friwalk_mj.walker_spec import WalkerSpec
 
+_F = TypeVar("_F", float, np.ndarray)
 
-def _rotation(
-    qw: float, qx: float, qy: float, qz: float
-) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """The rotation matrix of a unit quaternion, row by row (r00, r01, ..., r22)."""
+
+def _rotation(qw: _F, qx: _F, qy: _F, qz: _F) -> tuple[_F, _F, _F, _F, _F, _F, _F, _F, _F]:
+    """The rotation matrix of a unit quaternion, row by row (r00, r01, ..., r22); of floats,
+    or element by element of arrays (:meth:`MujocoPlant.truth_batch`)."""
     return (
         1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
         2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
@@ -322,6 +326,10 @@ class MujocoPlant:
                for dof in self._wheels.dofs):  # fmt: skip
             raise InvalidParameter("the rear wheels must be children of the chassis body")
 
+        self._truth_layout = (
+            self._root_q, self._root_v, self._wheels.dofs, self._wheel_q, self._swivel_q,
+            self._load_adr, self._wheels.actuators, self._wheel_centres, self._params.r,
+        )  # fmt: skip
         self._home_quat = np.zeros(4)
         self._quat = np.zeros(4)
         self._forces = HandleForces()
@@ -502,6 +510,98 @@ class MujocoPlant:
                 f"tilt {tilt:.1f} deg beyond the static tip-over angle "
                 f"{math.degrees(self._tip_angle):.1f} deg"
             )
+
+    batch_from: ClassVar[int] = 32
+    """The fewest plants of one truth layout for which a batched engine reads their truths by
+    :meth:`truth_batch` rather than one by one: inside the batched loop the truth stage cost
+    29.5-31.6, 13.2-14.3 and 9.4-9.7 us per walker-tick with it at N = 8, 32 and 128 against
+    14.5-15.9, 13.8-15.0 and 14.2-16.5 us by :meth:`truth` (``bench_batch``'s
+    ``batch.truth_stage_us``, two runs): a fixed ~0.13 ms per call and ~8 us per plant."""
+
+    @property
+    def truth_layout(self) -> tuple[object, ...] | None:
+        """What :meth:`truth_batch` needs to be equal for plants it computes together: the
+        addresses it reads in ``qpos``, ``qvel`` and ``sensordata``, the rear wheels' centres and
+        radius; None for a plant :meth:`truth_batch` does not compute (one that reads
+        constraint forces: :attr:`reads_constraints`)."""
+        return None if self.reads_constraints else self._truth_layout
+
+    @classmethod
+    def truth_batch(
+        cls,
+        plants: Sequence[MujocoPlant],
+        time: np.ndarray,
+        qpos: np.ndarray,
+        qvel: np.ndarray,
+        sensordata: np.ndarray,
+        ctrl: np.ndarray,
+    ) -> list[GroundTruth]:
+        """:meth:`truth` of N plants of one :attr:`truth_layout` at once, from their states as
+        arrays, row k plant k's (``time`` (N,), ``qpos`` (N, nq), ``qvel`` (N, nv),
+        ``sensordata`` (N, nsensordata), ``ctrl`` (N, nu): what its ``data`` holds, as a batch
+        of simulations does): the same truths, to the bit. :meth:`truth`'s operations in the same
+        order on (N,) arrays, the heading's ``atan2`` and its cosine and sine from ``math`` per
+        element.
+
+        Raises:
+            InvalidParameter: plants without a layout, or of different layouts.
+        """
+        if not plants:
+            return []
+        first = plants[0]
+        layout = first.truth_layout
+        if layout is None or any(plant.truth_layout != layout for plant in plants):
+            layouts = {plant.truth_layout for plant in plants}
+            raise InvalidParameter(
+                "truth_batch computes plants of one truth_layout (none that reads constraint "
+                f"forces); got {len(layouts)} layouts"
+            )
+        q, v = first._root_q, first._root_v
+        x, y, qw, qx, qy, qz = qpos[:, q], qpos[:, q + 1], *qpos[:, q + 3 : q + 7].T
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
+        theta = exact.atan2(r10, r00)
+        c, s = exact.cos(theta), exact.sin(theta)
+        v_x, v_y, v_z, w_x, w_y, w_z = qvel[:, v : v + 6].T
+        omega = r20 * w_x + r21 * w_y + r22 * w_z
+        dof_l, dof_r = first._wheels.dofs
+        w_l, w_r = qvel[:, dof_l], qvel[:, dof_r]
+        act_l, act_r = first._wheels.actuators
+        b_max = np.array([plant._brake.b_max for plant in plants])  # type: ignore[attr-defined]
+        tau_l, tau_r = -ctrl[:, act_l] * b_max * w_l, -ctrl[:, act_r] * b_max * w_r
+        n_x, n_y, n_z = r20, r21, r22
+        b_x = r00 * v_x + r10 * v_y + r20 * v_z
+        b_y = r01 * v_x + r11 * v_y + r21 * v_z
+        b_z = r02 * v_x + r12 * v_y + r22 * v_z
+        rad = first._params.r
+        slips = []
+        for (p_x, p_y, p_z), spin in zip(first._wheel_centres, (w_l, w_r), strict=True):
+            h_x = b_x + w_y * p_z - w_z * p_y
+            h_y = b_y + w_z * p_x - w_x * p_z
+            h_z = b_z + w_x * p_y - w_y * p_x
+            o_x, o_y, o_z = w_x, w_y + spin, w_z
+            c_x = h_x - rad * (o_y * n_z - o_z * n_y)
+            c_y = h_y - rad * (o_z * n_x - o_x * n_z)
+            c_z = h_z - rad * (o_x * n_y - o_y * n_x)
+            normal = c_x * n_x + c_y * n_y + c_z * n_z
+            t_x, t_y, t_z = c_x - normal * n_x, c_y - normal * n_y, c_z - normal * n_z
+            slips.append(np.sqrt(t_x * t_x + t_y * t_y + t_z * t_z))
+        (angle_l, angle_r), (swivel_l, swivel_r) = first._wheel_q, first._swivel_q
+        load_l, load_r = first._load_adr
+        columns = (
+            time, x, y, theta, c * v_x + s * v_y, omega, qpos[:, angle_l], qpos[:, angle_r],
+            w_l, w_r, tau_l, tau_r, -s * v_x + c * v_y, slips[0], slips[1],
+            qpos[:, swivel_l], qpos[:, swivel_r], sensordata[:, load_l], sensordata[:, load_r],
+        )  # fmt: skip
+        out = []
+        rows = zip(*(col.tolist() for col in columns), strict=True)
+        for plant, (t, x_, y_, th, *rest) in zip(plants, rows, strict=True):
+            v_, om, a_l, a_r, s_l, s_r, b_l, b_r, lat, sl_l, sl_r, c_l, c_r, l_l, l_r = rest
+            fields = (
+                t, Pose(x_, y_, th), v_, om, a_l, a_r, s_l, s_r, *plant._tau_h, b_l, b_r,
+                *plant._driver.levels, lat, sl_l, sl_r, c_l, c_r, l_l, l_r,
+            )  # fmt: skip
+            out.append(GroundTruth(*fields))
+        return out
 
     def truth(self) -> GroundTruth:
         """The state at ``data.time``, copied.

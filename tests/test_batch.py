@@ -602,6 +602,30 @@ def test_the_vectorised_monitor_in_the_loop_gives_the_scalar_runs(
     assert len(sizes) > 100 and max(sizes) >= 15
 
 
+def test_the_vectorised_truths_in_the_loop_give_the_scalar_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With its threshold lowered to 1, every registered scenario's and randomised MuJoCo
+    walkers' truths come from the batch's arrays by MujocoPlant.truth_batch (walkers with the
+    friction brake or held locks, which read constraint forces, by their own truth): the runs
+    are the scalar runs."""
+    from friwalk_mj.mujoco_plant import MujocoPlant
+
+    monkeypatch.setattr(MujocoPlant, "batch_from", 1)
+    sizes: list[int] = []
+    original = MujocoPlant.truth_batch.__func__  # type: ignore[attr-defined]
+
+    def counted(cls: Any, plants: Any, *arrays: Any) -> Any:
+        sizes.append(len(plants))
+        return original(cls, plants, *arrays)
+
+    monkeypatch.setattr(MujocoPlant, "truth_batch", classmethod(counted))
+    runs = [_short(scenarios.get(name), 2.0) for name in scenarios.names()]
+    runs += [dataclasses.replace(r, plant="mujoco") for r in random_runs(10, 6, 2.0)]
+    assert_agree(runs)
+    assert len(sizes) > 100 and max(sizes) >= 15
+
+
 def test_a_vectorised_form_that_returns_too_few_results_fails_its_walkers_only(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

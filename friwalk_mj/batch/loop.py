@@ -14,8 +14,9 @@ controller, a sink) is that run's failure only, as ``ClosedLoop.run`` would repo
 every walker still running (``RunAborted("interrupted", ...)``).
 
 The tick is the scalar loop's own code in stages, each over all walkers still running
-(:func:`_observe`, :func:`_decide`, the command, the physics): the plant truth
-(``LoopRun.read_truth``), per walker; the people (:func:`_push`); the push through the faults
+(:func:`_observe`, :func:`_decide`, the command, the physics): the plants' truths
+(``PlantSet.truths``: the MuJoCo walkers' from the batch's arrays by
+``MujocoPlant.truth_batch``), handed to ``LoopRun.read_truth``; the people (:func:`_push`); the push through the faults
 onto the handles (``LoopRun.apply_push``), per walker; the sensors (:func:`_read`); the
 reading through the faults (``LoopRun.sensed``) and the estimator's input, per walker; the
 estimators (:func:`_estimate`); the monitor's evidence (``Onboard.monitor_inputs``), per
@@ -127,6 +128,10 @@ def _grouped(
     return outs
 
 
+def _spend(walker: _Walker, seconds: float) -> None:
+    walker.wall += seconds
+
+
 def _scalar(walker: _Walker, step: Callable[[_Walker, Any], object], payload: Any) -> object:
     start = time.perf_counter()
     try:
@@ -212,22 +217,25 @@ def _monitor(
     )
 
 
-def _observe(walkers: Sequence[_Walker], active: Sequence[int]) -> list[tuple[int, Observation]]:
-    """The observation stage of the walkers ``active``: the truth per walker, the people
+def _observe(
+    walkers: Sequence[_Walker], active: Sequence[int], plants: PlantSet
+) -> list[tuple[int, Observation]]:
+    """The observation stage of the walkers ``active``: the truths (``plants.truths``), the people
     (:func:`_push`), the push through the faults per walker (``LoopRun.apply_push``), the
     sensors (:func:`_read`), the reading through the faults (``LoopRun.sensed``) and the
     estimator's input per walker, the estimators (:func:`_estimate`), the monitor's evidence
     per walker (``Onboard.monitor_inputs``), the monitors (:func:`_monitor`), the controller's
     view per walker (``Onboard.observe_health``). Those that fail are marked so (``aborted``)
     and left out."""
+    found = plants.truths(active, spent=lambda i, seconds: _spend(walkers[i], seconds))
     truths: list[tuple[int, GroundTruth]] = []
     for i in active:
-        w = walkers[i]
+        w, truth = walkers[i], found[i]
+        if isinstance(truth, Exception):
+            w.aborted = ("failed", truth)
+            continue
         start = time.perf_counter()
-        try:
-            truths.append((i, w.run.read_truth()))
-        except Exception as error:
-            w.aborted = ("failed", error)
+        truths.append((i, w.run.read_truth(truth)))
         w.wall += time.perf_counter() - start
     pushes = _push(walkers, truths)
     pushed: list[tuple[int, GroundTruth]] = []
@@ -340,7 +348,7 @@ def run_loops(
             for i in active:
                 if walkers[i].run.done:
                     end(i)
-            observed = _observe(walkers, [i for i in active if outcomes[i] is None])
+            observed = _observe(walkers, [i for i in active if outcomes[i] is None], plants)
             for i in active:
                 if outcomes[i] is None and walkers[i].aborted is not None:
                     end(i)

@@ -36,7 +36,7 @@ import mujoco.batch as mjbatch
 import numpy as np
 
 from friwalk_mj.mujoco_plant import MujocoPlant
-from friwalk_mj.plant import PhysicsError, Plant
+from friwalk_mj.plant import GroundTruth, PhysicsError, Plant
 
 # The MjData fields a step starts from (the state of mj_getState's mjSTATE_INTEGRATION): copied
 # into a simulation's row when its walker is reset.
@@ -107,6 +107,9 @@ class _Group:
             tuple((getattr(p.data, name), values) for name, values in self.reads)
             for p in self.plants
         ]
+        # Walkers loaded and not stepped since: the derived fields of their rows (the sensors)
+        # are not their plants' yet, so their truths are read from their plants.
+        self.fresh: set[int] = set()
 
     def load(self, walker: int) -> None:
         """Copy the walker's whole state (after its reset) into its simulation's row, with its
@@ -115,6 +118,7 @@ class _Group:
         row, data = self.row[walker], self.plants[self.row[walker]].data
         for name, values in self.state.items():
             values[row] = getattr(data, name)
+        self.fresh.add(walker)
         for i, warning in enumerate(data.warning):
             self.warnings[row, i] = (warning.lastinfo, warning.number)
 
@@ -160,6 +164,41 @@ class _Group:
             self._read(row, warning)
         return failed, [w for w, s in zip(done, suspect.tolist(), strict=True) if s]
 
+    def truths(self, walkers: Sequence[int]) -> dict[int, GroundTruth | Exception]:
+        """The truths of ``walkers`` (members of this group) at their simulations' present
+        state: by ``MujocoPlant.truth_batch`` from the batch's arrays for the plants it
+        computes (one call per truth layout with at least ``MujocoPlant.batch_from`` plants),
+        by each other plant's ``truth``; a plant's error is its walker's."""
+        out: dict[int, GroundTruth | Exception] = {}
+        by_layout: dict[object, list[int]] = {}
+        alone: list[int] = []
+        for w in walkers:
+            layout = self.plants[self.row[w]].truth_layout
+            if layout is None or w in self.fresh:
+                alone.append(w)
+            else:
+                by_layout.setdefault(layout, []).append(w)
+        for members in list(by_layout.values()):
+            if len(members) < MujocoPlant.batch_from:
+                alone += members
+                continue
+            rows = np.array([self.row[w] for w in members])
+            truths = MujocoPlant.truth_batch(
+                [self.plants[row] for row in rows.tolist()],
+                self.time[rows],
+                self.state["qpos"][rows],
+                self.state["qvel"][rows],
+                self.reads[3][1][rows],
+                self.state["ctrl"][rows],
+            )
+            out.update(zip(members, truths, strict=True))
+        for w in alone:
+            try:
+                out[w] = self.plants[self.row[w]].truth()
+            except Exception as error:
+                out[w] = error
+        return out
+
     def _read(self, row: int, warned: bool) -> None:
         """Bring the plant's MjData up to its simulation's state (what the plant reads)."""
         plant = self.plants[row]
@@ -178,6 +217,7 @@ class _Group:
         self, walkers: list[int], nstep: int, lag: bool, failed: dict[int, PhysicsError]
     ) -> None:
         rows = [self.row[w] for w in walkers]
+        self.fresh.difference_update(walkers)
         for row in rows:
             if lag:
                 self.plants[row].brake_step()
@@ -221,6 +261,17 @@ class BatchPhysics:
         plant's ``MjData`` becomes its batch row's, warm start included), so that the plant can
         go on in another engine (a new batch, or its own ``advance``) as if it had never left."""
         self._group_of[walker].store(walker)
+
+    def truths(self, walkers: Sequence[int]) -> dict[int, GroundTruth | Exception]:
+        """Each walker's truth now, as its plant's ``truth`` gives it (:meth:`_Group.truths`),
+        or the error that raised."""
+        by_group: dict[int, list[int]] = {}
+        for walker in walkers:
+            by_group.setdefault(id(self._group_of[walker]), []).append(walker)
+        out: dict[int, GroundTruth | Exception] = {}
+        for members in by_group.values():
+            out.update(self._group_of[members[0]].truths(members))
+        return out
 
     def advance(self, walkers: Sequence[int], n_steps: Sequence[int]) -> dict[int, Exception]:
         """Advance each walker ``n_steps[k]`` physics steps with its held inputs, as its
@@ -275,6 +326,34 @@ class PlantSet:
         """Give plant i its whole simulation state (:meth:`BatchPhysics.store`)."""
         if self.physics is not None and i in self._slot:
             self.physics.store(self._slot[i])
+
+    def truths(
+        self, indices: Sequence[int], spent: Callable[[int, float], None] | None = None
+    ) -> dict[int, GroundTruth | Exception]:
+        """Plant ``indices[k]``'s truth now (the MuJoCo ones' by :meth:`BatchPhysics.truths`,
+        every other by its own ``truth``), or the error that raised, by index; ``spent`` as
+        in :meth:`advance`."""
+        batched = [i for i in indices if i in self._slot]
+        out: dict[int, GroundTruth | Exception] = {}
+        if batched and self.physics is not None:
+            start = time.perf_counter()
+            found = self.physics.truths([self._slot[i] for i in batched])
+            out = {i: found[self._slot[i]] for i in batched}
+            share = (time.perf_counter() - start) / len(batched)
+            if spent is not None:
+                for i in batched:
+                    spent(i, share)
+        for i in indices:
+            if i in self._slot:
+                continue
+            start = time.perf_counter()
+            try:
+                out[i] = self.plants[i].truth()
+            except Exception as error:
+                out[i] = error
+            if spent is not None:
+                spent(i, time.perf_counter() - start)
+        return out
 
     def advance(
         self,
