@@ -428,18 +428,10 @@ def monitor_step(
         abs(inputs.tau_h_left) <= params.push_spike_torque
         and abs(inputs.tau_h_right) <= params.push_spike_torque
     )
-    health = Health(
-        pose=accepted,
-        encoder_fault=encoder_fault,
-        localisation_fault=localisation_fault,
-        brake_fault=response.mode in ("matched", "probing"),
-        push_spike=spike,
-        pose_rejected=rejected,
-        released=released,
-        degraded=released or brake_levels is not None,
-        brake_levels=brake_levels,
-        brake_mode=response.mode,
-    )
+    health = _health(
+        accepted, encoder_fault, localisation_fault, spike, rejected, released, response,
+        brake_levels,
+    )  # fmt: skip
     new_state = MonitorState(
         t=t + dt,
         pose=accepted,
@@ -450,6 +442,32 @@ def monitor_step(
         brake=response,
     )
     return new_state, health
+
+
+def _health(
+    pose: tuple[float, float, float] | None,
+    encoder_fault: bool,
+    localisation_fault: bool,
+    push_spike: bool,
+    pose_rejected: bool,
+    released: bool,
+    response: BrakeResponse,
+    brake_levels: tuple[float, float] | None,
+) -> Health:
+    """The tick's health from the checks' outcomes and the brake-fault response (its mode, and
+    its levels while it commands the brakes)."""
+    return Health(
+        pose=pose,
+        encoder_fault=encoder_fault,
+        localisation_fault=localisation_fault,
+        brake_fault=response.mode in ("matched", "probing"),
+        push_spike=push_spike,
+        pose_rejected=pose_rejected,
+        released=released,
+        degraded=released or brake_levels is not None,
+        brake_levels=brake_levels,
+        brake_mode=response.mode,
+    )
 
 
 def safe_levels(
@@ -621,20 +639,7 @@ def _monitor_step_batch(
     ):  # fmt: skip
         del k
         pose = (p_x, p_y, p_th) if has else None
-        healths.append(
-            Health(
-                pose=pose,
-                encoder_fault=enc,
-                localisation_fault=loc,
-                brake_fault=response.mode in ("matched", "probing"),
-                push_spike=spiked,
-                pose_rejected=rej,
-                released=rel,
-                degraded=rel or held is not None,
-                brake_levels=held,
-                brake_mode=response.mode,
-            )
-        )
+        healths.append(_health(pose, enc, loc, spiked, rej, rel, response, held))
         new_states.append(
             MonitorState(
                 t=t_next,

@@ -38,7 +38,7 @@ gravity, compiled by :func:`~friwalk_mj.model.load_model`; ``params`` include th
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import ClassVar, TypeVar
 
@@ -72,6 +72,57 @@ def _rotation(qw: _F, qx: _F, qy: _F, qz: _F) -> tuple[_F, _F, _F, _F, _F, _F, _
         2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
         2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy),
     )  # fmt: skip
+
+
+def _motion(
+    quat: tuple[_F, _F, _F, _F],
+    velocity: Sequence[_F],
+    spins: tuple[_F, _F],
+    centres: Sequence[Sequence[float]],
+    radius: float,
+    trig: tuple[Callable[[_F, _F], _F], Callable[[_F], _F], Callable[[_F], _F], Callable[[_F], _F]],
+) -> tuple[_F, _F, _F, _F, _F, _F]:
+    """(theta, v, omega, lateral_slip, slip_left, slip_right) of the chassis from its free
+    joint's quaternion and velocity (v_x, v_y, v_z, w_x, w_y, w_z) and the rear wheels' spins
+    (:meth:`MujocoPlant.truth` says what each is); of floats, or element by element of arrays,
+    with ``trig`` = (atan2, cos, sin, sqrt) to match (``math``'s, or ``controllers.exact``'s
+    and ``np.sqrt``)."""
+    atan2, cos, sin, sqrt = trig
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(*quat)
+    theta = atan2(r10, r00)
+    c, s = cos(theta), sin(theta)
+    v_x, v_y, v_z, w_x, w_y, w_z = velocity
+    omega = r20 * w_x + r21 * w_y + r22 * w_z
+    # Contact slip of each rear wheel, in the chassis frame: the hub's velocity
+    # v_b + w_b x p plus the wheel's (w_b + alpha' e_y) x (-r n), n = world z in the chassis
+    # frame (the floor's normal), minus its normal part.
+    n_x, n_y, n_z = r20, r21, r22
+    b_x = r00 * v_x + r10 * v_y + r20 * v_z
+    b_y = r01 * v_x + r11 * v_y + r21 * v_z
+    b_z = r02 * v_x + r12 * v_y + r22 * v_z
+    slips = []
+    for (p_x, p_y, p_z), spin in zip(centres, spins, strict=True):
+        h_x = b_x + w_y * p_z - w_z * p_y
+        h_y = b_y + w_z * p_x - w_x * p_z
+        h_z = b_z + w_x * p_y - w_y * p_x
+        o_x, o_y, o_z = w_x, w_y + spin, w_z
+        c_x = h_x - radius * (o_y * n_z - o_z * n_y)
+        c_y = h_y - radius * (o_z * n_x - o_x * n_z)
+        c_z = h_z - radius * (o_x * n_y - o_y * n_x)
+        normal = c_x * n_x + c_y * n_y + c_z * n_z
+        t_x, t_y, t_z = c_x - normal * n_x, c_y - normal * n_y, c_z - normal * n_z
+        slips.append(sqrt(t_x * t_x + t_y * t_y + t_z * t_z))
+    return theta, c * v_x + s * v_y, omega, -s * v_x + c * v_y, slips[0], slips[1]
+
+
+def _damper(level: _F, b_max: _F | float, speed: _F) -> _F:
+    """The damper brake's torque -lambda b_max alpha' [N m] at level lambda and wheel speed
+    alpha' [rad/s]; of floats, or element by element of arrays."""
+    return -level * b_max * speed
+
+
+_MATH = (math.atan2, math.cos, math.sin, math.sqrt)
+_EXACT = (exact.atan2, exact.cos, exact.sin, np.sqrt)
 
 
 class _Wheels:
@@ -166,7 +217,10 @@ class ViscousActuation:
         """The damper law -ctrl b_max alpha' plus, while held, the locks' constraint forces
         (equality rows come first in the efc arrays; d.ne counts them) [N m]."""
         d, acts, b_max = self.wheels.data, self.wheels.actuators, self.brake.b_max
-        tau = [-float(d.ctrl[acts[0]]) * b_max * w_l, -float(d.ctrl[acts[1]]) * b_max * w_r]
+        tau = [
+            _damper(float(d.ctrl[acts[0]]), b_max, w_l),
+            _damper(float(d.ctrl[acts[1]]), b_max, w_r),
+        ]
         if self.held:
             lock = self.wheels.constraint_torques(
                 range(d.ne), int(mujoco.mjtConstraint.mjCNSTR_EQUALITY), self.wheels.holds
@@ -557,39 +611,25 @@ class MujocoPlant:
                 f"forces); got {len(layouts)} layouts"
             )
         q, v = first._root_q, first._root_v
-        x, y, qw, qx, qy, qz = qpos[:, q], qpos[:, q + 1], *qpos[:, q + 3 : q + 7].T
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
-        theta = exact.atan2(r10, r00)
-        c, s = exact.cos(theta), exact.sin(theta)
-        v_x, v_y, v_z, w_x, w_y, w_z = qvel[:, v : v + 6].T
-        omega = r20 * w_x + r21 * w_y + r22 * w_z
+        x, y = qpos[:, q], qpos[:, q + 1]
         dof_l, dof_r = first._wheels.dofs
         w_l, w_r = qvel[:, dof_l], qvel[:, dof_r]
+        theta, speed, omega, lateral, slip_l, slip_r = _motion(
+            tuple(qpos[:, q + 3 : q + 7].T),
+            tuple(qvel[:, v : v + 6].T),
+            (w_l, w_r),
+            first._wheel_centres,
+            first._params.r,
+            _EXACT,
+        )
         act_l, act_r = first._wheels.actuators
         b_max = np.array([plant._brake.b_max for plant in plants])  # type: ignore[attr-defined]
-        tau_l, tau_r = -ctrl[:, act_l] * b_max * w_l, -ctrl[:, act_r] * b_max * w_r
-        n_x, n_y, n_z = r20, r21, r22
-        b_x = r00 * v_x + r10 * v_y + r20 * v_z
-        b_y = r01 * v_x + r11 * v_y + r21 * v_z
-        b_z = r02 * v_x + r12 * v_y + r22 * v_z
-        rad = first._params.r
-        slips = []
-        for (p_x, p_y, p_z), spin in zip(first._wheel_centres, (w_l, w_r), strict=True):
-            h_x = b_x + w_y * p_z - w_z * p_y
-            h_y = b_y + w_z * p_x - w_x * p_z
-            h_z = b_z + w_x * p_y - w_y * p_x
-            o_x, o_y, o_z = w_x, w_y + spin, w_z
-            c_x = h_x - rad * (o_y * n_z - o_z * n_y)
-            c_y = h_y - rad * (o_z * n_x - o_x * n_z)
-            c_z = h_z - rad * (o_x * n_y - o_y * n_x)
-            normal = c_x * n_x + c_y * n_y + c_z * n_z
-            t_x, t_y, t_z = c_x - normal * n_x, c_y - normal * n_y, c_z - normal * n_z
-            slips.append(np.sqrt(t_x * t_x + t_y * t_y + t_z * t_z))
+        tau_l, tau_r = _damper(ctrl[:, act_l], b_max, w_l), _damper(ctrl[:, act_r], b_max, w_r)
         (angle_l, angle_r), (swivel_l, swivel_r) = first._wheel_q, first._swivel_q
         load_l, load_r = first._load_adr
         columns = (
-            time, x, y, theta, c * v_x + s * v_y, omega, qpos[:, angle_l], qpos[:, angle_r],
-            w_l, w_r, tau_l, tau_r, -s * v_x + c * v_y, slips[0], slips[1],
+            time, x, y, theta, speed, omega, qpos[:, angle_l], qpos[:, angle_r],
+            w_l, w_r, tau_l, tau_r, lateral, slip_l, slip_r,
             qpos[:, swivel_l], qpos[:, swivel_r], sensordata[:, load_l], sensordata[:, load_r],
         )  # fmt: skip
         out = []
@@ -615,50 +655,30 @@ class MujocoPlant:
         held handle forces by the handle-force map. tau_b: the brake actuation's torques
         (:meth:`ViscousActuation.torques`, :meth:`FrictionActuation.torques`) [N m]; the brake
         levels: the levels the brakes have reached after the lag (``BrakeLag.levels``).
-        rear_load: each rear wheel's touch sensor, the sum of the normal forces of its
+        slip_left, slip_right: each rear wheel's contact slip (:func:`_motion`). rear_load:
+        each rear wheel's touch sensor, the sum of the normal forces of its
         contacts at the start of the last physics step (``mj_contactForce``'s first row) [N].
         """
         d = self._data
         qpos, qvel = d.qpos.tolist(), d.qvel.tolist()
         q, v = self._root_q, self._root_v
         x, y, _, qw, qx, qy, qz = qpos[q : q + 7]
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qw, qx, qy, qz)
-        theta = math.atan2(r10, r00)
-        c, s = math.cos(theta), math.sin(theta)
-        v_x, v_y, v_z, w_x, w_y, w_z = qvel[v : v + 6]
-        omega = r20 * w_x + r21 * w_y + r22 * w_z
         dof_l, dof_r = self._wheels.dofs
         w_l, w_r = qvel[dof_l], qvel[dof_r]
+        theta, speed, omega, lateral, slip_l, slip_r = _motion(
+            (qw, qx, qy, qz), qvel[v : v + 6], (w_l, w_r), self._wheel_centres, self._params.r,
+            _MATH,
+        )  # fmt: skip
         tau_b = self._actuation.torques(w_l, w_r)
         levels = self._driver.levels
         loads = d.sensordata.tolist()
         load_l, load_r = self._load_adr
         angle_l, angle_r = self._wheel_q
         swivel_l, swivel_r = self._swivel_q
-        # Contact slip of each rear wheel, in the chassis frame: the hub's velocity
-        # v_b + w_b x p plus the wheel's (w_b + alpha' e_y) x (-r n), n = world z in the chassis
-        # frame (the floor's normal), minus its normal part.
-        n_x, n_y, n_z = r20, r21, r22
-        b_x = r00 * v_x + r10 * v_y + r20 * v_z
-        b_y = r01 * v_x + r11 * v_y + r21 * v_z
-        b_z = r02 * v_x + r12 * v_y + r22 * v_z
-        rad = self._params.r
-        slips = []
-        for (p_x, p_y, p_z), spin in zip(self._wheel_centres, (w_l, w_r), strict=True):
-            h_x = b_x + w_y * p_z - w_z * p_y
-            h_y = b_y + w_z * p_x - w_x * p_z
-            h_z = b_z + w_x * p_y - w_y * p_x
-            o_x, o_y, o_z = w_x, w_y + spin, w_z
-            c_x = h_x - rad * (o_y * n_z - o_z * n_y)
-            c_y = h_y - rad * (o_z * n_x - o_x * n_z)
-            c_z = h_z - rad * (o_x * n_y - o_y * n_x)
-            normal = c_x * n_x + c_y * n_y + c_z * n_z
-            t_x, t_y, t_z = c_x - normal * n_x, c_y - normal * n_y, c_z - normal * n_z
-            slips.append(math.sqrt(t_x * t_x + t_y * t_y + t_z * t_z))
         return GroundTruth(
             t=float(d.time),
             pose=Pose(x, y, theta),
-            v=c * v_x + s * v_y,
+            v=speed,
             omega=omega,
             wheel_angle_left=qpos[angle_l],
             wheel_angle_right=qpos[angle_r],
@@ -670,9 +690,9 @@ class MujocoPlant:
             tau_b_right=tau_b[1],
             brake_level_left=levels[0],
             brake_level_right=levels[1],
-            lateral_slip=-s * v_x + c * v_y,
-            slip_left=slips[0],
-            slip_right=slips[1],
+            lateral_slip=lateral,
+            slip_left=slip_l,
+            slip_right=slip_r,
             caster_swivel_left=qpos[swivel_l],
             caster_swivel_right=qpos[swivel_r],
             rear_load_left=loads[load_l],

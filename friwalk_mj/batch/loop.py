@@ -160,61 +160,52 @@ def _decide(
     )
 
 
+def _by_class(
+    walkers: Sequence[_Walker],
+    members: Sequence[tuple[int, Any]],
+    owner: Callable[[_Walker], Any],
+    scalar: str,
+    vectorised: str = "step_batch",
+) -> dict[int, object]:
+    """A stage of objects stepped on one input each (:func:`_grouped`): each member walker's
+    ``owner``'s ``scalar`` method on its input, or a class's ``vectorised`` classmethod on all
+    its objects and inputs at once; each output, or the exception the scalar step raises."""
+    return _grouped(
+        walkers,
+        members,
+        owner,
+        lambda w, payload: getattr(owner(w), scalar)(payload),
+        lambda step, objects, inputs: step(objects, inputs),
+        method=vectorised,
+    )
+
+
 def _push(
     walkers: Sequence[_Walker], truths: Sequence[tuple[int, GroundTruth]]
 ) -> dict[int, object]:
-    """The person stage (:func:`_grouped`): each walker's person's handle forces on its truth,
-    or the exception its ``step`` raises."""
-    return _grouped(
-        walkers,
-        truths,
-        lambda w: w.loop.person,
-        lambda w, truth: w.loop.person.step(truth),
-        lambda step, people, seen: step(people, seen),
-    )
+    """The person stage: each walker's person's handle forces on its truth."""
+    return _by_class(walkers, truths, lambda w: w.loop.person, "step")
 
 
 def _read(
     walkers: Sequence[_Walker], truths: Sequence[tuple[int, GroundTruth]]
 ) -> dict[int, object]:
-    """The sensor stage (:func:`_grouped`, by ``Sensors.read_batch``): each walker's sensors'
-    reading of its truth, or the exception their ``read`` raises."""
-    return _grouped(
-        walkers,
-        truths,
-        lambda w: w.loop.sensors,
-        lambda w, truth: w.loop.sensors.read(truth),
-        lambda read, sensors, seen: read(sensors, seen),
-        method="read_batch",
-    )
+    """The sensor stage: each walker's sensors' reading of its truth (``Sensors.read_batch``)."""
+    return _by_class(walkers, truths, lambda w: w.loop.sensors, "read", "read_batch")
 
 
 def _estimate(
     walkers: Sequence[_Walker], inputs: Sequence[tuple[int, EstimatorInput]]
 ) -> dict[int, object]:
-    """The estimator stage (:func:`_grouped`): each walker's estimate, or the exception its
-    estimator's ``step`` raises."""
-    return _grouped(
-        walkers,
-        inputs,
-        lambda w: w.loop.onboard.estimator,
-        lambda w, inp: w.loop.onboard.estimator.step(inp),
-        lambda step, estimators, taken: step(estimators, taken),
-    )
+    """The estimator stage: each walker's estimate."""
+    return _by_class(walkers, inputs, lambda w: w.loop.onboard.estimator, "step")
 
 
 def _monitor(
     walkers: Sequence[_Walker], evidence: Sequence[tuple[int, MonitorInputs]]
 ) -> dict[int, object]:
-    """The monitor stage (:func:`_grouped`): each walker's health on its evidence, or the
-    exception its monitor's ``step`` raises."""
-    return _grouped(
-        walkers,
-        evidence,
-        lambda w: w.loop.onboard.monitor,
-        lambda w, inp: w.loop.onboard.monitor.step(inp),
-        lambda step, monitors, seen: step(monitors, seen),
-    )
+    """The monitor stage: each walker's health on its evidence."""
+    return _by_class(walkers, evidence, lambda w: w.loop.onboard.monitor, "step")
 
 
 def _observe(

@@ -29,7 +29,8 @@ that walker's :class:`~friwalk_mj.plant.PhysicsError`; the others go on.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import cast
 
 import mujoco
 import mujoco.batch as mjbatch
@@ -333,27 +334,14 @@ class PlantSet:
         """Plant ``indices[k]``'s truth now (the MuJoCo ones' by :meth:`BatchPhysics.truths`,
         every other by its own ``truth``), or the error that raised, by index; ``spent`` as
         in :meth:`advance`."""
-        batched = [i for i in indices if i in self._slot]
-        out: dict[int, GroundTruth | Exception] = {}
-        if batched and self.physics is not None:
-            start = time.perf_counter()
-            found = self.physics.truths([self._slot[i] for i in batched])
-            out = {i: found[self._slot[i]] for i in batched}
-            share = (time.perf_counter() - start) / len(batched)
-            if spent is not None:
-                for i in batched:
-                    spent(i, share)
-        for i in indices:
-            if i in self._slot:
-                continue
-            start = time.perf_counter()
-            try:
-                out[i] = self.plants[i].truth()
-            except Exception as error:
-                out[i] = error
-            if spent is not None:
-                spent(i, time.perf_counter() - start)
-        return out
+        physics = self.physics
+
+        def together(slots: list[int]) -> Mapping[int, object]:
+            assert physics is not None  # there are slots only with MuJoCo plants
+            return physics.truths(slots)
+
+        found = self._each(indices, together, lambda i: self.plants[i].truth(), spent)
+        return cast("dict[int, GroundTruth | Exception]", found)
 
     def advance(
         self,
@@ -365,15 +353,33 @@ class PlantSet:
         ``spent(i, seconds)`` is told each plant's wall time: its share of the batched call, or
         its own ``advance``."""
         steps = dict(zip(indices, n_steps, strict=True))
+        physics = self.physics
+        slot_steps = {self._slot[i]: n for i, n in steps.items() if i in self._slot}
+
+        def together(slots: list[int]) -> Mapping[int, object]:
+            assert physics is not None  # there are slots only with MuJoCo plants
+            return physics.advance(slots, [slot_steps[k] for k in slots])
+
+        done = self._each(indices, together, lambda i: self.plants[i].advance(steps[i]), spent)
+        return {i: out for i, out in done.items() if isinstance(out, Exception)}
+
+    def _each(
+        self,
+        indices: Sequence[int],
+        together: Callable[[list[int]], Mapping[int, object]],
+        alone: Callable[[int], object],
+        spent: Callable[[int, float], None] | None,
+    ) -> dict[int, object]:
+        """``together`` on the MuJoCo plants among ``indices`` (by slot in ``physics``; what
+        it returns by slot, for the slots it names), ``alone(i)`` on each other plant (its
+        result, or the error it raised); by index. ``spent(i, seconds)``: each plant's share
+        of the ``together`` call, or its own call's time."""
         batched = [i for i in indices if i in self._slot]
-        errors: dict[int, Exception] = {}
-        if batched and self.physics is not None:
+        out: dict[int, object] = {}
+        if batched:
             start = time.perf_counter()
-            failed = self.physics.advance(
-                [self._slot[i] for i in batched], [steps[i] for i in batched]
-            )
-            by_slot = {self._slot[i]: i for i in batched}
-            errors = {by_slot[k]: error for k, error in failed.items()}
+            found = together([self._slot[i] for i in batched])
+            out = {i: found[self._slot[i]] for i in batched if self._slot[i] in found}
             share = (time.perf_counter() - start) / len(batched)
             if spent is not None:
                 for i in batched:
@@ -383,9 +389,9 @@ class PlantSet:
                 continue
             start = time.perf_counter()
             try:
-                self.plants[i].advance(steps[i])
+                out[i] = alone(i)
             except Exception as error:
-                errors[i] = error
+                out[i] = error
             if spent is not None:
                 spent(i, time.perf_counter() - start)
-        return errors
+        return out
