@@ -610,6 +610,20 @@ class MujocoPlant:
                 "truth_batch computes plants of one truth_layout (none that reads constraint "
                 f"forces); got {len(layouts)} layouts"
             )
+        with np.errstate(all="ignore"):  # Python's floats overflow to inf without a word
+            return cls._truths(plants, time, qpos, qvel, sensordata, ctrl)
+
+    @staticmethod
+    def _truths(
+        plants: Sequence[MujocoPlant],
+        time: np.ndarray,
+        qpos: np.ndarray,
+        qvel: np.ndarray,
+        sensordata: np.ndarray,
+        ctrl: np.ndarray,
+    ) -> list[GroundTruth]:
+        """:meth:`truth_batch` once its plants are checked."""
+        first = plants[0]
         q, v = first._root_q, first._root_v
         x, y = qpos[:, q], qpos[:, q + 1]
         dof_l, dof_r = first._wheels.dofs

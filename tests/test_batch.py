@@ -626,6 +626,26 @@ def test_the_vectorised_truths_in_the_loop_give_the_scalar_runs(
     assert len(sizes) > 100 and max(sizes) >= 15
 
 
+def test_a_failing_vectorised_truth_falls_back_to_each_plants_own(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Should MujocoPlant.truth_batch raise, each plant's own truth is read: the runs are the
+    scalar runs, none fails."""
+    from friwalk_mj.mujoco_plant import MujocoPlant
+
+    calls = [0]
+
+    def broken(cls: Any, plants: Any, *arrays: Any) -> Any:
+        calls[0] += 1
+        raise RuntimeError("vectorised truth broken")
+
+    monkeypatch.setattr(MujocoPlant, "batch_from", 1)
+    monkeypatch.setattr(MujocoPlant, "truth_batch", classmethod(broken))
+    base = _short(scenarios.get("s-curve"), 1.0)
+    assert_agree([dataclasses.replace(base, seed=k) for k in range(3)])
+    assert calls[0] > 50
+
+
 def test_a_vectorised_form_that_returns_too_few_results_fails_its_walkers_only(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

@@ -169,7 +169,8 @@ class _Group:
         """The truths of ``walkers`` (members of this group) at their simulations' present
         state: by ``MujocoPlant.truth_batch`` from the batch's arrays for the plants it
         computes (one call per truth layout with at least ``MujocoPlant.batch_from`` plants),
-        by each other plant's ``truth``; a plant's error is its walker's."""
+        by each other plant's ``truth`` (and by each plant's should a ``truth_batch`` call
+        raise); a plant's error is its walker's."""
         out: dict[int, GroundTruth | Exception] = {}
         by_layout: dict[object, list[int]] = {}
         alone: list[int] = []
@@ -184,14 +185,18 @@ class _Group:
                 alone += members
                 continue
             rows = np.array([self.row[w] for w in members])
-            truths = MujocoPlant.truth_batch(
-                [self.plants[row] for row in rows.tolist()],
-                self.time[rows],
-                self.state["qpos"][rows],
-                self.state["qvel"][rows],
-                self.reads[3][1][rows],
-                self.state["ctrl"][rows],
-            )
+            try:
+                truths = MujocoPlant.truth_batch(
+                    [self.plants[row] for row in rows.tolist()],
+                    self.time[rows],
+                    self.state["qpos"][rows],
+                    self.state["qvel"][rows],
+                    self.reads[3][1][rows],
+                    self.state["ctrl"][rows],
+                )
+            except Exception:  # each plant's own truth then says whose it was
+                alone += members
+                continue
             out.update(zip(members, truths, strict=True))
         for w in alone:
             try:
