@@ -174,9 +174,9 @@ class Sensors:
     :meth:`read`: the sensor stage cost 35-36, 18-19 and 13-13.5 us per walker-tick with it at
     N = 8, 32 and 128 against 12, 12 and 11.5-12 us by :meth:`read` (``bench_batch``'s
     ``batch.sensors_stage_us``, two runs). Each walker's draws stay one generator call each
-    from its own stream (4 us of :meth:`read`'s 9 us), and gathering the truths and handing
-    back the measurements cost what the arithmetic on arrays saves; the form is there for the
-    engine that keeps its walkers' state in arrays."""
+    from its own stream (3.9 us of :meth:`read`'s 8 us, timed alone at N = 128), and
+    gathering the truths and handing back the measurements cost what the arithmetic on arrays
+    saves; the form is there for the engine that keeps its walkers' state in arrays."""
 
     def __init__(
         self,
