@@ -581,6 +581,7 @@ class MujocoPlant:
         return None if self.reads_constraints else self._truth_layout
 
     @classmethod
+    @np.errstate(all="ignore")  # Python's floats overflow to inf without a word; so do these
     def truth_batch(
         cls,
         plants: Sequence[MujocoPlant],
@@ -610,20 +611,6 @@ class MujocoPlant:
                 "truth_batch computes plants of one truth_layout (none that reads constraint "
                 f"forces); got {len(layouts)} layouts"
             )
-        with np.errstate(all="ignore"):  # Python's floats overflow to inf without a word
-            return cls._truths(plants, time, qpos, qvel, sensordata, ctrl)
-
-    @staticmethod
-    def _truths(
-        plants: Sequence[MujocoPlant],
-        time: np.ndarray,
-        qpos: np.ndarray,
-        qvel: np.ndarray,
-        sensordata: np.ndarray,
-        ctrl: np.ndarray,
-    ) -> list[GroundTruth]:
-        """:meth:`truth_batch` once its plants are checked."""
-        first = plants[0]
         q, v = first._root_q, first._root_v
         x, y = qpos[:, q], qpos[:, q + 1]
         dof_l, dof_r = first._wheels.dofs

@@ -135,7 +135,6 @@ class Onboard:
     ) -> None:
         self._context = context
         self._estimator = estimator
-        self._monitor_params = monitor
         self._controller = controller
         self._monitor = Monitor(MonitorSetup(monitor, context.walker, context.dt, context.brake))
         # A bad batch_from fails the run here, not a tick.
@@ -293,7 +292,7 @@ class Onboard:
         action = as_action(ctx.name, obs, out, check_diagnostics=self._first)
         self._first = False
         levels = safe_levels(
-            self._monitor_params,
+            self._monitor.setup.params,
             health,
             (action.level_left, action.level_right),
             (self._command.level_left, self._command.level_right),
