@@ -5,10 +5,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from friwalk_mj import scenarios
 from friwalk_mj.cli import main
-from friwalk_mj.reproduce import ReproduceConfig, reproduce
+from friwalk_mj.loop import RunResult
+from friwalk_mj.reproduce import ReproduceConfig, holding_limit, reproduce
+from friwalk_mj.reproduce.report import _largest_held
+from friwalk_mj.scenarios import Scenario
 
 FIGURES = (
     "fig5_paths.png",
@@ -38,6 +43,29 @@ def test_quick_reproduce_writes_every_figure_and_the_table(tmp_path: Path, capsy
         "paper-cooperative-tight",
         "paper-uncooperative",
     }
+
+
+def _limit_lost_from(push: float) -> dict:
+    """The holding-limit search on runs faked to leave the tunnel from ``push`` [N m] on."""
+
+    def run(scenario: Scenario) -> RunResult:
+        lost = scenario.person.push_amplitude >= push
+        metrics = {"max_abs_lateral_error_m": 3.0 if lost else 0.5, "completion_time_s": None}
+        return RunResult(metrics, {"v": np.array([0.6])})  # type: ignore[arg-type]
+
+    return holding_limit(scenarios.get("paper-uncooperative"), 0.6, ReproduceConfig(), run)
+
+
+def test_a_holding_limit_beyond_the_search_is_a_lower_bound() -> None:
+    inside = _limit_lost_from(0.5)  # pushes tried: 0.6 0.3 0.45 0.525 0.4875 0.50625
+    assert inside["largest_push_held_Nm"] == pytest.approx(0.4875, abs=1e-12)
+    assert inside["first_push_lost_Nm"] == pytest.approx(0.50625, abs=1e-12)
+    assert inside["held_for_s"] == 300.0
+    assert _largest_held(inside) == "0.487"
+    beyond = _limit_lost_from(5.0)  # every push held, up to 1.2 * 63/64
+    assert beyond["largest_push_held_Nm"] == pytest.approx(1.2 * 63 / 64, abs=1e-12)
+    assert beyond["first_push_lost_Nm"] is None
+    assert _largest_held(beyond) == ">= 1.181 (none lost up to 1.20)"
 
 
 def test_reproduce_validates_overrides_first(tmp_path: Path, capsys) -> None:

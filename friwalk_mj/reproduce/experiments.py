@@ -91,7 +91,11 @@ def walk(result: RunResult, tunnel: float) -> dict[str, Any]:
 def holding_limit(
     base: Scenario, speed: float, config: ReproduceConfig, run: Callable[[Scenario], RunResult]
 ) -> dict[str, Any]:
-    """Largest push A held at the person's desired ``speed``, by bisection (held is monotone in A)."""
+    """Largest push A held at the person's desired ``speed``, by bisection on
+    [0, ``push_high``] (held is taken to be monotone in A). Held means within the tunnel for the
+    whole run of ``min(duration, holding_duration)`` seconds (``held_for_s``): a push held that
+    long may still be lost later. ``first_push_lost_Nm`` is None when every push tried was held:
+    the limit is then at least ``largest_push_held_Nm``, beyond the search's upper end."""
     person = base.person
     base = dataclasses.replace(base, duration=min(base.duration, config.holding_duration))
     lo, hi = 0.0, config.push_high
@@ -116,10 +120,13 @@ def holding_limit(
             }
         )
         lo, hi = (mid, hi) if is_held else (lo, mid)
+    lost = [t["push_Nm"] for t in tried if not t["held"]]
     return {
         "speed_m_s": speed,
         "largest_push_held_Nm": lo,
-        "first_push_lost_Nm": hi,
+        "first_push_lost_Nm": min(lost) if lost else None,
+        "search_upper_end_Nm": config.push_high,
+        "held_for_s": base.duration,
         "tried": tried,
     }
 

@@ -104,8 +104,13 @@ def paper_figures(
     fig, ax = plt.subplots(figsize=(6, 4))
     speeds = [row["speed_m_s"] for row in limits]
     ax.plot(speeds, [row["largest_push_held_Nm"] for row in limits], "o-", label="largest held")
+    lost = [row for row in limits if row["first_push_lost_Nm"] is not None]  # else no point
     ax.plot(
-        speeds, [row["first_push_lost_Nm"] for row in limits], "x--", alpha=0.6, label="first lost"
+        [row["speed_m_s"] for row in lost],
+        [row["first_push_lost_Nm"] for row in lost],
+        "x--",
+        alpha=0.6,
+        label="first lost",
     )
     ax.set_xlabel("person's desired walking speed [m/s]")
     ax.set_ylabel("uncooperative turning push A [N m]")

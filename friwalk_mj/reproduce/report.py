@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 PAPER_TIMES = {
@@ -9,6 +10,15 @@ PAPER_TIMES = {
     "paper-cooperative-tight": "32 s",
     "paper-uncooperative": "> 500 s",
 }
+
+
+def _largest_held(row: Mapping[str, Any]) -> str:
+    """A holding limit's cell: the largest push held, or a lower bound when no push tried was
+    lost (the search's upper end was held)."""
+    held = f"{row['largest_push_held_Nm']:.3f}"
+    if row["first_push_lost_Nm"] is None:
+        return f">= {held} (none lost up to {row['search_upper_end_Nm']:.2f})"
+    return held
 
 
 def _fmt(value: Any, digits: int = 2) -> str:
@@ -59,6 +69,8 @@ def render_results(results: dict[str, Any]) -> str:
         "",
         "## Largest uncooperative push held (MuJoCo, guided)",
         "",
+        f"Held: within the tunnel for the whole run of {_held_for(results['holding_limit'])} s.",
+        "",
         "| desired speed [m/s] | largest push held [N m] | first push lost [N m] | slowest completed held walk [s] |",
         "| --- | --- | --- | --- |",
     ]
@@ -69,8 +81,9 @@ def render_results(results: dict[str, Any]) -> str:
             if t["held"] and t["completion_time_s"] is not None
         ]
         lines.append(
-            f"| {row['speed_m_s']:.2f} | {row['largest_push_held_Nm']:.3f} | "
-            f"{row['first_push_lost_Nm']:.3f} | {_fmt(max(held_times), 1) if held_times else '-'} |"
+            f"| {row['speed_m_s']:.2f} | {_largest_held(row)} | "
+            f"{_fmt(row['first_push_lost_Nm'], 3)} | "
+            f"{_fmt(max(held_times), 1) if held_times else '-'} |"
         )
     lines += [
         "",
@@ -101,7 +114,10 @@ def render_results(results: dict[str, Any]) -> str:
                 f"{_fmt(m['max_abs_lateral_error_m'])} | {_fmt(m['brake_energy_J'])} | "
                 f"{m['brake_interventions']} |"
             )
+    held_for = _held_for([*results["holding_limit"], *results["friction_holding_limit"]])
     lines += [
+        "",
+        f"Held: within the tunnel for the whole run of {held_for} s.",
         "",
         "| desired speed [m/s] | largest push held, viscous [N m] | largest push held, friction [N m] |",
         "| --- | --- | --- |",
@@ -110,8 +126,7 @@ def render_results(results: dict[str, Any]) -> str:
         results["holding_limit"], results["friction_holding_limit"], strict=True
     ):
         lines.append(
-            f"| {v_row['speed_m_s']:.2f} | {v_row['largest_push_held_Nm']:.3f} | "
-            f"{f_row['largest_push_held_Nm']:.3f} |"
+            f"| {v_row['speed_m_s']:.2f} | {_largest_held(v_row)} | {_largest_held(f_row)} |"
         )
     walk = results["walk_time_vs_push"]
     lines += [
@@ -125,3 +140,8 @@ def render_results(results: dict[str, Any]) -> str:
         lines.append(f"| {push:.2f} | {_walk_cell(t_v)} | {_walk_cell(t_f)} |")
     lines.append("")
     return "\n".join(lines)
+
+
+def _held_for(limits: Sequence[Mapping[str, Any]]) -> str:
+    """How long the holding-limit runs lasted [s], as text (one value: every run is cut alike)."""
+    return "/".join(sorted({f"{row['held_for_s']:.0f}" for row in limits}))
