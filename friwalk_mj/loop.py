@@ -258,7 +258,11 @@ class LoopRun:
         self.done = self._ticks_left <= 0
         self._metrics = MetricsAccumulator(loop.dt, loop.T_d)
         self._buffer = _Buffer(keep_series, self._ticks_left)
-        self._s_metric = path.project(loop.initial_pose.x, loop.initial_pose.y)
+        start = loop.initial_pose
+        self._s_metric = path.project(start.x, start.y)
+        # Completion is a crossing of the end's normal line: a walker that starts beyond it
+        # (a path shorter than its tolerances, a loop) has to come back short of it first.
+        self._short_of_end = path.frenet(start.x, start.y, start.theta, self._length).p < 0.0
         self.completion_time: float | None = None
         self.record: TickRecord | None = None
         self._wall_start = time.perf_counter()
@@ -384,7 +388,9 @@ class LoopRun:
         # Completion can only happen with the closest path point near the end: test there.
         if s_metric >= self._near_end:
             p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, self._length)
-            if p_end >= 0.0 and abs(l_end) <= loop.goal_tolerance:
+            if p_end < 0.0:
+                self._short_of_end = True
+            elif self._short_of_end and abs(l_end) <= loop.goal_tolerance:
                 self.completion_time = truth.t
                 self.done = True
                 return

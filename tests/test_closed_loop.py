@@ -21,6 +21,7 @@ from friwalk_mj.controllers.guidance import (
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.walker import WalkerParams
 from friwalk_mj.plant import substeps
+from friwalk_mj.scenarios import PathPiece, PathSpec
 
 WALKER = WalkerParams(r=0.1, d=0.5, b_w=0.1, b_max=0.1, m_body=8.0, J_body=0.9, J_w=0.005)
 RESOLUTION = math.radians(0.01) / 0.01  # one encoder count per 10 ms tick [rad/s]
@@ -176,3 +177,24 @@ def test_a_thrust_low_pass_calms_the_brakes_without_losing_the_path() -> None:
     assert smooth["completed"] and smooth["fraction_V_below_Td"] == 1.0
     after = "mean_abs_lateral_error_after_transient_m"
     assert abs(smooth[after] - raw[after]) < 0.005
+
+
+def test_a_path_shorter_than_its_tolerances_completes_only_once_walked() -> None:
+    """Completion is a crossing of the end's normal line. On a U-turn of 1.84 m, the start lies
+    beyond that line and within goal_tolerance (1 m) of the end point: the walker completes once
+    it has gone round and come back across the line, not at its first tick."""
+    u_turn = (PathPiece(0.6), PathPiece(0.3 * math.pi, radius=0.3), PathPiece(0.3))
+    base = scenarios.get("paper-cooperative")
+    scenario = dataclasses.replace(
+        base,
+        plant="unicycle",
+        path=PathSpec(pieces=u_turn),
+        initial_pose=(0.0, 0.0, 0.0),
+        duration=30.0,
+    )
+    result = simulate(scenario)
+    s, length = result.series["s"], 0.6 + 0.3 * math.pi + 0.3
+    assert result.metrics["completed"]
+    assert result.metrics["completion_time_s"] > 2.0
+    assert s[-1] == pytest.approx(length, abs=0.05)
+    assert result.series["x"][-1] < 0.6 - 0.1 and result.series["y"][-1] > 0.5  # on the way back
