@@ -161,6 +161,9 @@ def _account(
         "path feeds back through the guidance (it brakes on the errors it sees), so small "
         "differences grow in the closed loop."
     )
+    released = _released(a, b, labels)
+    if released:
+        lines.append(released)
     offset = summary.get("com_offset_m")
     if plants and offset:
         lines.append(
@@ -169,6 +172,37 @@ def _account(
             "these are not a source of difference."
         )
     return lines
+
+
+def _released(a: RunResult, b: RunResult, labels: tuple[str, str]) -> str | None:
+    """The share of each run the safety monitor held the guidance off, with the false alarms
+    (detections with no fault of that group injected) that caused it; None when neither was."""
+    shares = [run.metrics["faults"]["degraded_fraction"] for run in (a, b)]
+    if not max(shares) > 0.0:
+        return None
+    alarms = []
+    for label, run in zip(labels, (a, b), strict=True):
+        groups = {
+            group: entry["false_alarm_ticks"]
+            for group, entry in run.metrics["faults"].items()
+            if isinstance(entry, dict) and entry.get("false_alarm_ticks")
+        }
+        said = ", ".join(f"{group} {ticks}" for group, ticks in groups.items()) or "none"
+        alarms.append(f"{label}: {said}")
+    text = (
+        f"The safety monitor held the guidance off (released, degraded) for "
+        f"{100 * shares[0]:.1f} % of the {labels[0]} run and {100 * shares[1]:.1f} % of the "
+        f"{labels[1]} run; false-alarm ticks by group (no fault of it injected): "
+        f"{'; '.join(alarms)}."
+    )
+    encoder_alarms = a.metrics["faults"]["encoder"]["false_alarm_ticks"]
+    if labels == ("mujoco", "unicycle") and encoder_alarms:
+        text += (
+            " In MuJoCo a braked rear wheel that skids or lifts (fast walking, slopes, a "
+            "slippery floor) makes its encoder disagree with the IMU, which the monitor "
+            "cannot tell from a broken encoder; the unicycle's wheels never skid."
+        )
+    return text
 
 
 def compare(
@@ -222,7 +256,7 @@ def compare(
 
         desired = path_polyline(first.path.build())
         write_json(out / "comparison.json", summary)
-        write_text(out / "comparison.md", render_markdown(summary, a, b))
+        write_text(out / "comparison.md", render_markdown(summary, a, b, recorded=record))
         write_figure(out / "comparison.png", first, a, b, labels, dpos, desired)
         if record:
             _record(out / "comparison.rrd", first, a, b, labels, (dpos, dtheta), desired)
@@ -312,8 +346,11 @@ def write_figure(
     fig.savefig(path, dpi=100)
 
 
-def render_markdown(summary: dict[str, Any], a: RunResult, b: RunResult) -> str:
-    """A readable comparison report of the runs ``a`` and ``b`` (``summary["labels"]``)."""
+def render_markdown(
+    summary: dict[str, Any], a: RunResult, b: RunResult, recorded: bool = True
+) -> str:
+    """A readable comparison report of the runs ``a`` and ``b`` (``summary["labels"]``);
+    ``recorded``: comparison.rrd was written."""
     la, lb = summary["labels"]
 
     def fmt(value: Any) -> str:
@@ -350,7 +387,9 @@ def render_markdown(summary: dict[str, Any], a: RunResult, b: RunResult) -> str:
             "",
             *[f"- {line}" for line in summary["account"]],
             "",
-            f"Figure: comparison.png; recording of both: comparison.rrd; the runs: {la}/, {lb}/.",
+            "Figure: comparison.png; "
+            + ("recording of both: comparison.rrd; " if recorded else "")
+            + f"the runs: {la}/, {lb}/.",
             "",
         ]
     )

@@ -98,6 +98,28 @@ def test_compare_against_a_change_on_the_same_plant(tmp_path: Path, capsys) -> N
     assert main([*args, "--against", "controller=none", "--out", str(out), "--overwrite"]) == 0
 
 
+def test_compare_reports_what_the_monitor_held_off_and_what_it_did_not_record(
+    tmp_path: Path,
+) -> None:
+    """At a brisk 1.3 m/s a braked rear wheel skids in MuJoCo and the monitor releases the
+    guidance on an encoder false alarm; the account says how long and why. Unrecorded, the
+    report names no comparison.rrd."""
+    brisk = scenarios.with_overrides(
+        scenarios.get("paper-cooperative"), ["person.gains.v_d=1.3", "duration=4"]
+    )
+    done = compare(brisk, tmp_path / "brisk", record=False)
+    faults = done.first.metrics["faults"]
+    assert faults["degraded_fraction"] > 0.0 and faults["encoder"]["false_alarm_ticks"] > 0
+    line = next(x for x in done.summary["account"] if "held the guidance off" in x)
+    assert f"for {100 * faults['degraded_fraction']:.1f} % of the mujoco run" in line
+    assert f"encoder {faults['encoder']['false_alarm_ticks']}" in line and "skids" in line
+    report = (tmp_path / "brisk" / "comparison.md").read_text()
+    assert "comparison.rrd" not in report and not (tmp_path / "brisk" / "comparison.rrd").exists()
+    calm = compare(scenarios.with_overrides(scenarios.get("paper-cooperative"), ["duration=4"]))
+    assert calm.first.metrics["faults"]["degraded_fraction"] == 0.0
+    assert not any("held the guidance off" in x for x in calm.summary["account"])
+
+
 def test_compare_labels_and_refusals() -> None:
     base = scenarios.get("paper-cooperative")
     assert run_labels(*runs_to_compare(base)) == ("mujoco", "unicycle")
