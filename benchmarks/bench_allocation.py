@@ -27,7 +27,7 @@ from friwalk_mj.benchmarks import Result, bench_main, gc_paused, judged, median,
 N_INSTANCES = 10_000
 N_QUICK = 1_000
 B_MAX = 0.1  # [N m s/rad], models/friwalk.xml
-COST_TOLERANCE = 1e-12  # [N m]: the "~1e-12" (10,000 fixed-seed instances give ~1e-16)
+COST_TOLERANCE = 1e-12  # [N m]: the target's "~1e-12" (10,000 fixed-seed instances give ~1e-16)
 
 
 def instances(n: int, seed: int = 5) -> list[tuple[float, float, float]]:

@@ -714,7 +714,7 @@ class BrakeSpec:
     """The brake of a scenario (``--set brake.kind=friction``).
 
     Attributes:
-        kind: one of :data:`BRAKE_KINDS`: ``viscous`` (the paper's, b_max from the walker's
+        kind: ``viscous`` (the paper's, b_max from the walker's
             MJCF) or ``friction`` (an electromagnetic brake of ``torque_max``).
         torque_max: friction brake capacity per wheel [N m].
         time_constant: actuator lag of either kind [s] (0: the paper's instantaneous brake).

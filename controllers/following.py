@@ -1,6 +1,6 @@
 """Dynamic path-following law (paper eq. 7, after Soetanto, Lapierre and Pascoal, CDC 2003).
 
-Spec section 4. The law computes the wheel-torque inputs a fully actuated walker would need,
+docs/method.md, section 4. The law computes the wheel-torque inputs a fully actuated walker would need,
 u_f = tau_r + tau_l and u_n = tau_r - tau_l, to converge to the path, plus the Lyapunov function
 
     V_d = 1/2 (k6 (p^2 + l^2) + k1 (theta~ - delta)^2 + k7 (omega - omega_d)^2 + k8 (v - v_d)^2).

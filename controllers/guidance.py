@@ -77,7 +77,9 @@ class GuidanceParams:
         T_d: comfort threshold on V = (l^2 + theta~^2)/2; full authority at V >= T_d [m^2 ~ rad^2].
         gamma: OCB tie-break for mixed wheel-speed signs, 1 = least left brake, 0 = least right.
         gains: eq. 7 gains of the guidance law (different from the person's).
-        policy: what to do when the required torque is infeasible (see module docstring).
+        policy: when the required torque is infeasible: ``best_effort`` (the paper's: the
+            nearest feasible torque) or ``stop_and_release`` (hold both wheels for
+            ``hold_time``, then best effort for at least ``release_time``).
         hold_time: stop-and-release: how long both brakes hold [s].
         release_time: stop-and-release: best-effort time after a release before the next stop [s].
         v_dot_time_constant: low-pass time constant of the v' fed to omega_d' [s]. Raw v' reacts

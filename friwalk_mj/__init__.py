@@ -28,7 +28,7 @@ def run(
 ) -> RunResult:
     """Run ``scenario`` and return its metrics and per-tick series; with ``out_dir`` also write
     its run folder. ``options`` are those of ``friwalk_mj.runner.run`` (``record``, ``spawn``,
-    ``keep_series``, ``should_stop``, ``origin``)."""
+    ``keep_series``, ``should_stop``, ``origin``, ``overwrite``, ``progress``)."""
     from friwalk_mj.runner import run as _run
 
     return _run(scenario, out_dir, **options)

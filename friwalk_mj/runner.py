@@ -1,4 +1,5 @@
-"""Run a scenario into a run folder: ``scenario.json``, ``recording.rrd`` and ``metrics.json``."""
+"""Run a scenario into a run folder: ``scenario.json``, ``timeseries.parquet``, ``recording.rrd``
+and ``metrics.json``."""
 
 from __future__ import annotations
 

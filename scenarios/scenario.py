@@ -214,8 +214,8 @@ class Scenario:
         estimator: where the guidance gets wheel speeds and human torques: ``coupled`` (one
             Kalman filter over both wheels with the full wheel-coordinate model), ``paper`` (the
             paper's per-wheel filters), ``oracle`` (the plant's true values, for comparison),
-            or ``adaptive`` (an extended Kalman filter that also estimates the payload, takes
-            the slope from the IMU and detects wheel slip).
+            or ``adaptive`` (a Kalman filter of the push with the payload identified by
+            recursive least squares, the slope from the IMU and a wheel-slip test).
         sensors: encoder, IMU and localisation figures; localisation is truth plus their noise.
         faults: injected sensor, brake and push faults (none by default).
         monitor: thresholds of the on-board fault checks.

@@ -9,8 +9,8 @@ The estimators share one interface (:class:`Estimator`) and are made by kind
 - ``coupled`` (:mod:`.coupled`): one filter over both wheels with the exact wheel-coordinate
   model and the brake torque as a known input;
 - ``oracle`` (:mod:`.oracle`): the plant's true values passed through, for comparison;
-- ``adaptive`` (:mod:`.adaptive`): an extended Kalman filter that also estimates the payload
-  (mass and position), with the slope from the accelerometer as a known gravity input and a
+- ``adaptive`` (:mod:`.adaptive`): a Kalman filter of the push with the payload (mass and
+  position) identified by recursive least squares, with the slope from the accelerometer as a known gravity input and a
   slip test of the encoders against the gyroscope and the accelerometer.
 
 Timing convention (what :class:`EstimatorInput` carries at control tick k, time t_k): the

@@ -1,7 +1,7 @@
 """``friwalk sweep``: a scenario over a cartesian grid of parameters times seeds.
 
-Each run is a normal run (``runs/<id>/metrics.json``, ``scenario.json``, optionally its
-recording) of the scenario with dotted overrides, in this order: the sweep's ``--set`` overrides,
+Each run is a normal run (``runs/<id>/metrics.json``, ``scenario.json``,
+``timeseries.parquet``, optionally its recording) of the scenario with dotted overrides, in this order: the sweep's ``--set`` overrides,
 the grid point's values, ``seed=<run seed>``, then the jittered values. Any scenario field is a
 grid or jitter key (``person.gains.v_d``, ``sensors.pose_noise_xy``, ``walker.payload_mass``...).
 
