@@ -185,8 +185,9 @@ def _state_row(state: GuidanceState) -> tuple[float, ...]:
 
 
 def initial_state(path: Path, x: float, y: float) -> GuidanceState:
-    """State at rest with the virtual target at the projection of (x, y) on the path."""
-    return GuidanceState(t=0.0, s=path.project(x, y), v_prev=0.0, v_dot=0.0)
+    """State at rest with the virtual target where a walk from (x, y) starts on the path
+    (``Path.project_start``)."""
+    return GuidanceState(t=0.0, s=path.project_start(x, y), v_prev=0.0, v_dot=0.0)
 
 
 # Inputs beyond these are not a walker's state but a broken sensor or estimate: the tick

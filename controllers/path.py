@@ -47,6 +47,12 @@ JOIN_POSITION_TOL = 1e-9
 """Largest gap [m] allowed between consecutive pieces of a :class:`Path`."""
 JOIN_HEADING_TOL = 1e-9
 """Largest heading jump [rad] allowed between consecutive pieces of a :class:`Path`."""
+MIN_CURVATURE = 1e-5
+"""Smallest size [1/m] of a piece's non-zero curvature in :meth:`Path.from_pieces` (a radius of
+100 km). An arc's points are computed from its centre, 1 / c away, so rounding moves them by
+about 4e-16 / c m: 4e-11 m here, well within :data:`JOIN_POSITION_TOL`, while a curvature of
+1e-9 /m already breaks the joins (6e-8 m) and one of 1e-20 /m put a point of a 1 m arc 6 km off.
+A gentler arc differs from a straight piece by its sagitta c L^2 / 8: give it curvature 0."""
 
 _TAU = 2.0 * math.pi
 # A turn smaller than this is treated as collinear: the heading jump it leaves is far below
@@ -387,7 +393,8 @@ class Path:
         A piece of length L [m] and curvature c [1/m] is a straight segment for c = 0 and an arc
         of radius 1/|c| turning by c L [rad] otherwise (c > 0 left). Each piece starts where the
         previous one ends, with its heading, so the joins hold by construction. A turn beyond
-        2 pi in one piece is refused: split it into several.
+        2 pi in one piece is refused: split it into several; so is a curvature gentler than
+        :data:`MIN_CURVATURE`.
         """
         x, y = _as_point(start, "path start")
         h = float(heading)
@@ -403,6 +410,12 @@ class Path:
             if not math.isfinite(curvature):
                 raise InvalidParameter(f"piece {i}: curvature must be finite, got {curvature!r}")
             piece: Piece
+            if curvature != 0.0 and not abs(curvature) >= MIN_CURVATURE:
+                raise InvalidParameter(
+                    f"piece {i}: curvature {curvature!r} /m is too gentle to lay as an arc (its "
+                    f"size must be 0 or at least {MIN_CURVATURE:g} /m, a radius of at most "
+                    f"{1.0 / MIN_CURVATURE:g} m): give 0 for a straight piece"
+                )
             if curvature == 0.0:
                 piece = Segment((x, y), (x + length * math.cos(h), y + length * math.sin(h)))
             else:
@@ -539,8 +552,8 @@ class Path:
     ) -> float:
         """Arc length s in [0, length] of the path point nearest (x, y) [m].
 
-        Without a hint every piece is searched (ties go to the smallest s): use this for an
-        initial s. With ``s_hint`` only s in [s_hint - window, s_hint + window] (clipped to
+        Without a hint every piece is searched (ties go to the smallest s); a walk's initial s
+        is :meth:`project_start`'s. With ``s_hint`` only s in [s_hint - window, s_hint + window] (clipped to
         [0, length]) is searched, which keeps a tick-to-tick projection on its own branch when
         the path comes back close to itself. ``window`` [m] defaults to 1 m.
         """
@@ -568,6 +581,38 @@ class Path:
             if d2 < best_d2:
                 best_d2, best_s = d2, s0 + u
         return min(self._length, best_s)
+
+    def project_start(self, x: float, y: float) -> float:
+        """Arc length s in [0, length] at which a walk from (x, y) [m] starts: the path point
+        nearest (x, y) among those the path reaches, followed from P(0), before it first goes
+        farther from (x, y) than P(0) is (ties to the smallest s).
+
+        A walk starts at the path's start, so its progress cannot begin past a stretch of path
+        that leads away from the walker: on a path that comes back near its start (a loop), a
+        walker just behind P(0) starts at s = 0, where :meth:`project` would put it near the
+        end. Where the path only comes nearer, as along a straight to a walker beside its
+        middle, the two agree.
+        """
+        reach2 = (x - self._start[0]) ** 2 + (y - self._start[1]) ** 2
+        exit_s = self._length
+        for i, (kind, a, b, c1, c2, _, k, _) in enumerate(self._eval):
+            if kind == 0.0:  # |P - q|^2 = u^2 - 2 beta u + gamma, inside up to the larger root
+                beta = (x - a) * c1 + (y - b) * c2
+                gamma = (x - a) ** 2 + (y - b) ** 2
+                u = beta + math.sqrt(max(0.0, beta * beta - gamma + reach2))
+            else:  # |P - q|^2 = rho^2 + R^2 - 2 R rho cos(psi), psi = c2 + k u - angle of q
+                rho = math.hypot(x - a, y - b)
+                bound = (rho * rho + c1 * c1 - reach2) / (2.0 * c1 * rho) if rho else -math.inf
+                if bound <= -1.0:
+                    continue  # the whole circle is within reach
+                half = math.acos(min(1.0, bound))  # inside while |wrap(psi)| <= half
+                psi = wrap_angle(c2 - math.atan2(y - b, x - a))
+                toward = psi if k > 0.0 else -psi  # psi moves with the sign of k
+                u = max(0.0, half - toward) / abs(k)
+            if u < self._lengths[i]:
+                exit_s = self._s0[i] + max(0.0, u)
+                break
+        return self.project(x, y, 0.5 * exit_s, 0.5 * exit_s)
 
     def __repr__(self) -> str:
         return f"Path(length={self._length:.6g} m, pieces={len(self._pieces)})"

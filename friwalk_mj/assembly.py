@@ -125,7 +125,9 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
     estimator = make_estimator(scenario.estimator, nominal, dt, sensors.estimator_params(), brake)
     onboard = Onboard(context, estimator, scenario.monitor, controller)
     # The person feels the real walker (payload included), which the plant reports.
-    person = Person(scenario.person, path, plant.params, dt, person_rng, s0=path.project(x0, y0))
+    person = Person(
+        scenario.person, path, plant.params, dt, person_rng, s0=path.project_start(x0, y0)
+    )
     return ClosedLoop(
         plant=plant,
         person=person,

@@ -259,7 +259,7 @@ class LoopRun:
         self._metrics = MetricsAccumulator(loop.dt, loop.T_d)
         self._buffer = _Buffer(keep_series, self._ticks_left)
         start = loop.initial_pose
-        self._s_metric = path.project(start.x, start.y)
+        self._s_metric = path.project_start(start.x, start.y)
         # Completion is a crossing of the end's normal line: a walker that starts beyond it
         # (a path shorter than its tolerances, a loop) has to come back short of it first.
         self._short_of_end = path.frenet(start.x, start.y, start.theta, self._length).p < 0.0

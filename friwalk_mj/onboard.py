@@ -164,7 +164,7 @@ class Onboard:
         """The controller's view: the known pose against the closest path point."""
         path, walker = self._context.path, self._context.walker
         x, y, theta = pose
-        self._s = s = path.project(x, y) if self._s is None else path.project(x, y, self._s)
+        self._s = s = path.project_start(x, y) if self._s is None else path.project(x, y, self._s)
         _, l, theta_tilde = path.frenet(x, y, theta, s)
         w_l, w_r = est.wheel_speed_left, est.wheel_speed_right
         v, omega = body_velocity(w_l, w_r, walker.r, walker.d)

@@ -60,7 +60,8 @@ class PathPiece:
 
     Attributes:
         length: arc length of the piece [m], > 0.
-        curvature: signed curvature [1/m], > 0 turning left; 0 (the default) is straight.
+        curvature: signed curvature [1/m], > 0 turning left; 0 (the default) is straight;
+            else at least ``controllers.path.MIN_CURVATURE`` (1e-5) in size.
         radius: the arc's signed radius [m] (> 0 left), instead of the curvature: the
             curvature is then 1/radius. Leave it unset for a straight piece or when the
             curvature is given.
@@ -129,7 +130,10 @@ class PathSpec:
                 raise ScenarioError(f"path.waypoints[{i}] must be an [x, y] pair, got {point!r}")
             for value in point:
                 in_range("path", f"waypoints[{i}]", value, -MAX_COORDINATE, MAX_COORDINATE, "m")
-        positive("path", "corner_radius", self.corner_radius)
+        # As tight as a piece's radius may be (MAX_CURVATURE); the legs bound it from above.
+        in_range(
+            "path", "corner_radius", self.corner_radius, 1.0 / MAX_CURVATURE, MAX_PATH_LENGTH, "m"
+        )
         start = self.start
         if isinstance(start, str | bytes) or not isinstance(start, Sequence) or len(start) != 2:
             raise ScenarioError(f"path.start must be an [x, y] pair, got {start!r}")

@@ -198,3 +198,23 @@ def test_a_path_shorter_than_its_tolerances_completes_only_once_walked() -> None
     assert result.metrics["completion_time_s"] > 2.0
     assert s[-1] == pytest.approx(length, abs=0.05)
     assert result.series["x"][-1] < 0.6 - 0.1 and result.series["y"][-1] > 0.5  # on the way back
+
+
+def test_a_loop_started_just_behind_its_start_is_walked_all_round() -> None:
+    """On a closed path the end is as near as the start: a walker 0.3 m behind the start begins
+    its walk at s = 0 (``Path.project_start``), so the person, the guidance and the completion
+    test go round the loop instead of finishing at once."""
+    loop = (PathPiece(2.0 * math.pi * 2.0, radius=2.0),)
+    base = scenarios.get("paper-cooperative")
+    scenario = dataclasses.replace(
+        base,
+        plant="unicycle",
+        path=PathSpec(pieces=loop),
+        initial_pose=(-0.3, 0.0, 0.0),
+        duration=60.0,
+    )
+    result = simulate(scenario)
+    assert result.metrics["completed"]
+    # 12.9 m at the person's 0.6 m/s: about 21 s, not the 1 s of a walk that began at the end.
+    assert result.metrics["completion_time_s"] > 15.0
+    assert result.series["s"][0] == 0.0 and result.series["s"][-1] > 12.0

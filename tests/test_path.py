@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from friwalk_mj.controllers.angles import wrap_angle
 from friwalk_mj.controllers.path import Arc, FrenetErrors, Path, Segment
+from friwalk_mj.controllers.validation import InvalidParameter
 
 PI = math.pi
 EPS_JOINT = 1e-9
@@ -590,6 +591,63 @@ def test_project_recovers_s(case, fs: float) -> None:
     x, y = path.point(s)
     assert path.project(x, y) == pytest.approx(s, abs=1e-9 * max(1.0, path.length))
     assert path.project(x, y, s_hint=s + 0.4) == pytest.approx(s, abs=1e-9 * max(1.0, path.length))
+
+
+@pytest.mark.parametrize("curvature", [1e-20, -1e-9, 9.9e-6])
+def test_an_arc_too_gentle_to_compute_is_refused(curvature: float) -> None:
+    """Its centre would lie so far off that rounding moves its points (1e-20 /m put a point of
+    a 1 m arc 6 km away; 1e-9 /m breaks the joins)."""
+    with pytest.raises(InvalidParameter, match="too gentle to lay as an arc"):
+        Path.from_pieces((0.0, 0.0), 0.0, [(1.0, 0.0), (3.0, curvature)])
+
+
+def test_the_gentlest_arc_allowed_is_computed_to_rounding() -> None:
+    bent = Path.from_pieces((3.0, -2.0), 0.0, [(1.0, 0.0), (30.0, 1e-5), (1.0, 0.0)])
+    end = (4.0 + 1e5 * math.sin(30.0 * 1e-5), -2.0 + 1e5 * (1.0 - math.cos(30.0 * 1e-5)))
+    assert bent.point(31.0) == pytest.approx(end, abs=1e-9)
+
+
+def test_a_walk_starts_at_the_start_of_a_loop_not_at_its_end() -> None:
+    loop = Path.from_pieces((0.0, 0.0), 0.0, [(2.0 * math.pi * 2.0, 0.5)])  # a circle of 2 m
+    assert loop.project(-0.3, 0.0) > loop.length - 0.31  # the global nearest point: the end
+    assert loop.project_start(-0.3, 0.0) == 0.0  # just behind the start: the walk is ahead
+    assert loop.project_start(0.3, 0.0) == pytest.approx(2.0 * math.atan(0.3 / 2.0))
+    assert loop.project_start(0.0, 0.0) == 0.0
+    straight = Path.from_pieces((0.0, 0.0), 0.0, [(10.0, 0.0)])
+    assert straight.project_start(5.0, 3.0) == pytest.approx(5.0)  # beside the middle
+    assert straight.project_start(-2.0, 1.0) == 0.0
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    pieces=st.lists(
+        st.tuples(
+            st.floats(0.2, 6.0),
+            st.one_of(st.just(0.0), st.floats(1e-5, 2.0), st.floats(-2.0, -1e-5)),
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+    heading=st.floats(-math.pi, math.pi),
+    x=st.floats(-8.0, 8.0),
+    y=st.floats(-8.0, 8.0),
+)
+def test_a_walk_starts_at_the_nearest_point_reached_before_the_path_leads_away(
+    pieces, heading: float, x: float, y: float
+) -> None:
+    """project_start against a dense sampling of the path: the point it gives is within the
+    stretch from P(0) where the path is no farther from (x, y) than P(0), and none of that
+    stretch's samples is nearer."""
+    pieces = [(length, c) if abs(c * length) <= 6.0 else (6.0 / abs(c), c) for length, c in pieces]
+    path = Path.from_pieces((0.0, 0.0), heading, pieces)
+    s = np.linspace(0.0, path.length, 4001)
+    d = np.hypot(*(np.array([path.point(v) for v in s]) - (x, y)).T)
+    away = np.flatnonzero(d > d[0] + 1e-9)
+    reach = s[: away[0]] if len(away) else s
+    start = path.project_start(x, y)
+    step = path.length / 4000
+    assert 0.0 <= start <= reach[-1] + step + 1e-9
+    assert math.dist(path.point(start), (x, y)) <= d[: len(reach)].min() + 1e-9
 
 
 def test_the_exact_array_wrap_is_the_scalar_wrap_of_each_element_to_the_bit() -> None:

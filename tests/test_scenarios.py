@@ -65,6 +65,8 @@ def test_overrides_parse_by_field_type() -> None:
         ("guidance.gains.k_delta=0.1", "k_delta must lie in"),
         ("guidance=3", "guidance is a group"),
         ("path.waypoints=[[0,0],", "path.waypoints wants a JSON list"),
+        ("path.corner_radius=1e-6", "path.corner_radius must lie in [0.01, 100000] m"),
+        ('path.pieces=[{"length": 3, "curvature": 1e-9}]', "too gentle to lay as an arc"),
         ("duration", "--set wants KEY=VALUE"),
     ],
 )
