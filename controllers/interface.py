@@ -253,10 +253,13 @@ def as_action(
         action = out
     elif isinstance(out, tuple | list) and len(out) == 2:
         action = BrakeAction(out[0], out[1])
+    elif isinstance(out, np.ndarray) and out.shape == (2,):  # a policy's action, say
+        left, right = out.tolist()
+        action = BrakeAction(left, right)
     else:
         raise ControllerError(
             f"controller {name!r} at t = {obs.t:.2f} s returned {out!r}; return "
-            "(level_left, level_right) or a BrakeAction"
+            "(level_left, level_right), an array of the two, or a BrakeAction"
         )
     try:  # plain comparisons (NaN fails them, text raises): the per-tick hot path
         valid = 0.0 <= action.level_left <= 1.0 and 0.0 <= action.level_right <= 1.0

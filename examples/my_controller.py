@@ -23,4 +23,8 @@ class SteerByBraking:
 
 
 def make(context):
-    return SteerByBraking(float(context.params.get("gain", 1.0)))
+    params = dict(context.params)
+    gain = float(params.pop("gain", 1.0))
+    if params:  # a misspelt parameter would otherwise be ignored without a word
+        raise ValueError(f"my_controller takes controller_params.gain only, got {sorted(params)}")
+    return SteerByBraking(gain)

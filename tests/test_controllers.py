@@ -96,6 +96,8 @@ def test_a_user_controller_from_a_file_gets_its_context_and_observations(tmp_pat
         ("return (math.nan, 0.0)", r"at t = 0.00 s returned levels \(nan"),
         ("return (0.0, 1.5)", r"returned levels \(0.0, 1.5\); levels lie in \[0, 1\]"),
         ("return 0.3", "returned 0.3; return \\(level_left, level_right\\)"),
+        ("import numpy; return numpy.array([0.1, 0.2, 0.3])", "an array of the two"),
+        ("import numpy; return numpy.array([0.1, 2.0])", r"returned levels \(0.1, 2.0\)"),
         ("raise RuntimeError('boom')", "raised RuntimeError: boom"),
     ],
 )
@@ -127,6 +129,22 @@ def test_a_bad_controller_fails_the_run_naming_itself_and_the_tick(
     assert again.result.metrics == caught.value.result.metrics
 
 
+def test_a_controller_may_return_its_levels_as_an_array(tmp_path: Path) -> None:
+    spec = _write(
+        tmp_path,
+        """
+        import numpy as np
+        class Policy:
+            def step(self, obs):
+                return np.array([0.25, np.float32(0.5)])
+        def make(context):
+            return Policy()
+        """,
+    )
+    s = simulate(_short(f"{spec}:make")).series
+    assert (s["commanded_left"] == 0.25).all() and (s["commanded_right"] == 0.5).all()
+
+
 def test_diagnostics_are_recorded_and_a_new_name_later_is_refused(tmp_path: Path) -> None:
     spec = _write(
         tmp_path,
@@ -145,6 +163,12 @@ def test_diagnostics_are_recorded_and_a_new_name_later_is_refused(tmp_path: Path
     )
     with pytest.raises(RunAborted, match="late"):
         simulate(_short(f"{spec}:make"))
+
+
+def test_the_example_controller_refuses_a_misspelt_parameter() -> None:
+    with pytest.raises(Exception, match=r"takes controller_params.gain only, got \['gian'\]"):
+        simulate(scenarios.with_overrides(_short(EXAMPLE), ["controller_params.gian=2"]))
+    assert simulate(scenarios.with_overrides(_short(EXAMPLE), ["controller_params.gain=2"]))
 
 
 def test_the_safety_monitor_stays_between_any_controller_and_the_brakes() -> None:
