@@ -151,3 +151,11 @@ def handle_matrix(r: Any, d: Any, h: Any) -> tuple[Any, Any, Any]:
     for (N,) arrays of walkers' r, d and handle_y [m]."""
     a, b = r / 2 + h * r / d, r / 2 - h * r / d
     return a, b, a * a - b * b
+
+
+def centre_of_mass_torques(force_x: Any, force_y: Any, a: Any, r: Any, d: Any) -> tuple[Any, Any]:
+    """The generalised wheel torques [N m] of a force (force_x, force_y) [N], in the body frame,
+    applied at the centre of mass a [m] ahead of the axle mid-point: by virtual power
+    [F_x r/2 - F_y a r/d, F_x r/2 + F_y a r/d] (the yaw moment about the axle is a F_y), for
+    floats or for (N,) arrays of walkers. The slope's pull on the walker is such a force."""
+    return force_x * r / 2.0 - force_y * a * r / d, force_x * r / 2.0 + force_y * a * r / d

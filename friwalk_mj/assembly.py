@@ -126,7 +126,13 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
     onboard = Onboard(context, estimator, scenario.monitor, controller)
     # The person feels the real walker (payload included), which the plant reports.
     person = Person(
-        scenario.person, path, plant.params, dt, person_rng, s0=path.project_start(x0, y0)
+        scenario.person,
+        path,
+        plant.params,
+        dt,
+        person_rng,
+        s0=path.project_start(x0, y0),
+        slope=scenario.walker.slope,
     )
     return ClosedLoop(
         plant=plant,

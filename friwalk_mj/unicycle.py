@@ -60,7 +60,11 @@ from typing import NamedTuple
 from friwalk_mj.controllers.angles import wrap_angle
 from friwalk_mj.controllers.brakes import BrakeModel, FrictionBrake, ViscousBrake
 from friwalk_mj.controllers.validation import InvalidParameter, positive
-from friwalk_mj.controllers.walker import WalkerParams, handle_forces_to_wheel_torques
+from friwalk_mj.controllers.walker import (
+    WalkerParams,
+    centre_of_mass_torques,
+    handle_forces_to_wheel_torques,
+)
 from friwalk_mj.plant import (
     BrakeCommand,
     BrakeDriver,
@@ -195,8 +199,9 @@ class UnicyclePlant:
         if self._slope_force != 0.0:
             f_x = self._slope_force * math.cos(theta)
             f_y = -self._slope_force * math.sin(theta)
-            p_l += f_x * r / 2.0 - f_y * p.a * r / d
-            p_r += f_x * r / 2.0 + f_y * p.a * r / d
+            g_l, g_r = centre_of_mass_torques(f_x, f_y, p.a, r, d)
+            p_l += g_l
+            p_r += g_r
         return p_l, p_r
 
     def rk4(self, s: UnicycleState, h: float, accelerations: _Accelerations) -> UnicycleState:

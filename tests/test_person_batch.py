@@ -110,7 +110,8 @@ def test_the_vectorised_person_equals_its_scalar_steps_to_the_bit() -> None:
     for k in range(n):
         params, seed = _params(rng, k), int(rng.integers(2**31))
         path, walker = PATHS[k % len(PATHS)], walkers[k // 2 % len(walkers)]
-        made.append([Person(params, path, walker, DT, np.random.default_rng(seed), 0.0)
+        slope = (0.0, 0.05, -0.1, -0.0)[k % 4]  # flat, downhill, uphill (on +x)
+        made.append([Person(params, path, walker, DT, np.random.default_rng(seed), 0.0, slope)
                      for _ in range(2)])  # fmt: skip
     batchable = [k for k in range(n) if made[k][1].batchable]
     scalar, vector = [made[k][0] for k in batchable], [made[k][1] for k in batchable]

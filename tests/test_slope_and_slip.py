@@ -149,3 +149,31 @@ def test_guidance_releases_a_skidding_walker() -> None:
     assert released.diagnostics is not None and released.diagnostics["brake_difference"] < 0.0
     again = controller.step(_observation(t=2 * DT))
     assert again.level_right > 0.0
+
+
+@pytest.mark.parametrize("plant", ["unicycle", "mujoco"])
+def test_the_person_keeps_pace_on_a_slope_holding_the_walkers_weight(plant: str) -> None:
+    """Uphill the person pushes the walker's weight along the slope, m g sin(slope), on top of
+    the rolling resistance; downhill it holds it back: its speed is its flat-floor speed."""
+    from friwalk_mj import scenarios
+    from friwalk_mj.assembly import simulate
+
+    flat = ["duration=12", "controller=none", f"plant={plant}", "initial_pose=[0,0,0]"]
+    flat += ["path.waypoints=[[0,0],[30,0]]"]
+    runs = {
+        slope: simulate(
+            scenarios.with_overrides(
+                scenarios.get("paper-cooperative"), [*flat, f"walker.slope={slope}"]
+            )
+        )
+        for slope in (-0.1, 0.0, 0.1)
+    }
+    mass = walker_params().m_body
+    level = runs[0.0].series
+    late = level["t"] > 5.0
+    for slope in (-0.1, 0.1):
+        s = runs[slope].series
+        assert s["v"][late].mean() == pytest.approx(level["v"][late].mean(), abs=1e-3)
+        extra = s["force_left"] + s["force_right"] - level["force_left"] - level["force_right"]
+        pull = mass * GRAVITY * math.sin(slope)  # along +x, the walker's heading here
+        assert extra[late].mean() == pytest.approx(-pull, rel=0.01)

@@ -10,8 +10,12 @@ rollator pushing forces are tens of newtons). Each tick the person
 
    - ``cooperative`` (the paper's first experiment): eq. 7 with its own gains and desired speed;
      the law's (u_f, u_n) is taken as the *total* wheel torque the person wants, so the person
-     also supplies the rolling resistance b_w alpha' it feels all the time, but does not
-     anticipate the brakes (they are the guidance's suggestion, which the person yields to).
+     also supplies the rolling resistance b_w alpha' it feels all the time, and holds the
+     walker's weight along a slope as it pushes through that resistance (on a floor tilted by
+     ``slope``, the generalised torques Q_g of the force m g sin(slope) along world +x at the
+     centre of mass, ``controllers.walker.centre_of_mass_torques``: it pushes harder uphill and
+     holds the walker back downhill, so that it keeps its pace); it does not anticipate the
+     brakes (they are the guidance's suggestion, which the person yields to).
      Two sinusoids in quadrature of ``disturbance_amplitude`` [N m] are added to the wheel
      torques (for every cooperative kind).
    - ``uncooperative`` (the paper's Fig. 8): regulates its speed like the cooperative person but
@@ -57,7 +61,9 @@ from friwalk_mj.controllers.following import FollowingInputs, follow, follow_bat
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.controllers.walker import (
+    GRAVITY,
     WalkerParams,
+    centre_of_mass_torques,
     handle_matrix,
     wheel_torques_to_handle_forces,
 )
@@ -103,7 +109,11 @@ class Person:
         dt: float,
         rng: np.random.Generator,
         s0: float,
+        slope: float = 0.0,
     ) -> None:
+        """A person with ``params`` walking the walker ``walker`` (as it is: payload included)
+        along ``path`` every ``dt`` [s] from the target ``s0`` [m], on a floor of ``slope``
+        [rad] (downhill towards world +x, as ``WalkerSpec.slope``); ``rng``: its generator."""
         # The disturbance phase: the first draw from the scenario's person generator.
         self._phase = float(rng.uniform(0.0, 2.0 * math.pi))
         population_rng, perception_rng, gait_rng, episode_rng = rng.spawn(4)
@@ -118,6 +128,7 @@ class Person:
         self._walker = walker
         self._dt = dt
         self._s = s0
+        self._weight = walker.m_body * GRAVITY * math.sin(slope)  # along world +x [N]
         p = params
         self._perception = (
             None if p.perception.ideal else Perception(p.perception, dt, perception_rng)
@@ -147,6 +158,7 @@ class Person:
                 p.divergence_angle, p.push_amplitude, p.push_frequency,
                 p.disturbance_amplitude if p.kind in COOPERATIVE_KINDS else 0.0,
                 p.disturbance_frequency, self._phase, p.resistance, p.pull_max, p.push_max,
+                self._weight, walker.a,
             )  # fmt: skip
 
     def _desired_torques(self, seen: GroundTruth, t: float) -> tuple[float, float]:
@@ -194,6 +206,12 @@ class Person:
             )
         tau_l = 0.5 * (u_f - u_n) + w.b_w * seen.wheel_speed_left
         tau_r = 0.5 * (u_f + u_n) + w.b_w * seen.wheel_speed_right
+        if self._weight != 0.0:
+            f_x = self._weight * math.cos(pose.theta)
+            f_y = -self._weight * math.sin(pose.theta)
+            g_l, g_r = centre_of_mass_torques(f_x, f_y, w.a, w.r, w.d)
+            tau_l -= g_l
+            tau_r -= g_r
         if p.kind in COOPERATIVE_KINDS and p.disturbance_amplitude > 0.0:
             angle = 2 * math.pi * p.disturbance_frequency * t + self._phase
             tau_l += p.disturbance_amplitude * math.sin(angle)
@@ -273,8 +291,8 @@ def _push_batch(people: Sequence[Person], truths: Sequence[GroundTruth]) -> list
     columns = np.array(rows, dtype=float).T
     gains = columns[:10]
     (a_f, a_n, b_w, r, d, h, dt, uncooperative, psi, amplitude, frequency, disturbance,
-     disturbance_frequency, phase, resistance, pull_max, push_max, s, t, x, y, theta, v, omega,
-     w_l, w_r, tau_b_l, tau_b_r) = columns[10:]  # fmt: skip
+     disturbance_frequency, phase, resistance, pull_max, push_max, weight, a_com, s, t, x, y,
+     theta, v, omega, w_l, w_r, tau_b_l, tau_b_r) = columns[10:]  # fmt: skip
     k3, k5, v_d = gains[2], gains[4], gains[9]
     paths = [person._path for person in people]
     with np.errstate(all="ignore"):
@@ -294,6 +312,13 @@ def _push_batch(people: Sequence[Person], truths: Sequence[GroundTruth]) -> list
             u_n = np.where(turning, turn, u_n)
         tau_l = 0.5 * (law.u_f - u_n) + b_w * w_l
         tau_r = 0.5 * (law.u_f + u_n) + b_w * w_r
+        sloped = weight != 0.0
+        if sloped.any():
+            f_x = weight * exact.cos(theta)
+            f_y = -weight * exact.sin(theta)
+            g_l, g_r = centre_of_mass_torques(f_x, f_y, a_com, r, d)
+            tau_l = np.where(sloped, tau_l - g_l, tau_l)
+            tau_r = np.where(sloped, tau_r - g_r, tau_r)
         disturbed = disturbance > 0.0
         if disturbed.any():
             angle = 2 * math.pi * disturbance_frequency * t + phase
