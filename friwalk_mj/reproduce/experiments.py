@@ -100,6 +100,7 @@ def holding_limit(
     base = dataclasses.replace(base, duration=min(base.duration, config.holding_duration))
     lo, hi = 0.0, config.push_high
     tried = []
+    lost: list[float] = []  # the pushes tried that were lost [N m]
     for _ in range(config.bisection_steps):
         mid = 0.5 * (lo + hi)
         scenario = dataclasses.replace(
@@ -119,8 +120,9 @@ def holding_limit(
                 "mean_speed_m_s": float(np.mean(result.series["v"])),
             }
         )
+        if not is_held:
+            lost.append(mid)
         lo, hi = (mid, hi) if is_held else (lo, mid)
-    lost = [t["push_Nm"] for t in tried if not t["held"]]
     return {
         "speed_m_s": speed,
         "largest_push_held_Nm": lo,
