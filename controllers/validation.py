@@ -3,11 +3,14 @@
 Every frozen parameter type validates itself in ``__post_init__`` with these helpers, so an
 invalid value is refused where it is made (``dataclasses.replace`` included) with a message that
 names the field, the rule and the value. Numbers must be real numbers: a ``bool`` or a string is
-refused rather than coerced (``duration="60"`` is a mistake, not a number).
+refused rather than coerced (``duration="60"`` is a mistake, not a number). Other real numbers
+(numpy's ``int64``, ``float32``, ...) are accepted, and :func:`plain_fields` turns them into
+Python's own ``int`` and ``float`` where they are stored, so that what is saved (JSON) is plain.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Iterable, Mapping
@@ -84,6 +87,17 @@ def integer(where: str, name: str, value: Any, low: int, high: int) -> int:
     return as_int
 
 
+def up_to(where: str, name: str, value: Any, high: float, unit: str = "") -> float:
+    """A real number in (0, high]: above zero and at most ``high`` (a physical bound)."""
+    x = number(where, name, value)
+    if not 0.0 < x <= high:  # also refuses NaN
+        suffix = f" {unit}" if unit else ""
+        raise InvalidParameter(
+            f"{_label(where, name)} must be > 0 and at most {high:g}{suffix}, got {value!r}"
+        )
+    return x
+
+
 def boolean(where: str, name: str, value: Any) -> bool:
     """A bool (not 0 or 1)."""
     if not isinstance(value, bool):
@@ -117,3 +131,62 @@ def within(where: str, obj: object, limits: Mapping[str, tuple[float, float, str
     """
     for name, (low, high, unit) in limits.items():
         in_range(where, name, getattr(obj, name), low, high, unit)
+
+
+_PLAIN_TYPES = frozenset({int, float, bool, str, type(None)})
+
+
+def plain(value: Any) -> Any:
+    """``value`` with every non-Python number in it (numpy's ``int64``, ``float32``, ``bool_``,
+    ...) turned into a Python ``int`` (integers), ``float`` (other real numbers) or ``bool``,
+    through tuples, lists, dicts and dataclasses; ``value`` itself when nothing changes."""
+    kind = type(value)
+    if kind in _PLAIN_TYPES:
+        return value
+    if kind is tuple or kind is list:
+        items = [plain(item) for item in value]
+        if all(new is old for new, old in zip(items, value, strict=True)):
+            return value
+        return kind(items)
+    if kind is dict:
+        entries = {key: plain(item) for key, item in value.items()}
+        return value if all(entries[k] is v for k, v in value.items()) else entries
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        changes = {}
+        for name in _init_fields(kind):
+            old = getattr(value, name)
+            new = plain(old)
+            if new is not old:
+                changes[name] = new
+        return dataclasses.replace(value, **changes) if changes else value
+    if isinstance(value, bool | str):  # subclasses of them (numpy's str_) are kept as they are
+        return value
+    if getattr(value, "shape", None) == () and callable(getattr(value, "item", None)):
+        return plain(value.item())  # a numpy scalar (numpy's bool_ too) or 0-d array
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    return value
+
+
+_INIT_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def _init_fields(cls: type) -> tuple[str, ...]:
+    """The names of a dataclass's fields that ``dataclasses.replace`` takes, looked up once."""
+    names = _INIT_FIELDS.get(cls)
+    if names is None:
+        names = _INIT_FIELDS[cls] = tuple(f.name for f in dataclasses.fields(cls) if f.init)
+    return names
+
+
+def plain_fields(obj: Any) -> None:
+    """Store :func:`plain` of each field of the frozen dataclass ``obj`` in place (for its
+    ``__post_init__``): a numpy number given to it, or to a group under it, is saved as a Python
+    number."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        new = plain(value)
+        if new is not value:
+            object.__setattr__(obj, f.name, new)

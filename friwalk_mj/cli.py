@@ -245,11 +245,17 @@ def _label(scenario: scenarios.Scenario, origin: dict[str, Any]) -> str:
 
 
 def _cmd_list() -> int:
-    for name in scenarios.names():
-        where = scenarios.source(name)
-        suffix = f"  [{where}]" if where else ""
-        print(f"{name:28s} {scenarios.get(name).description}{suffix}")
-    return 0
+    """Every registered scenario; a file that does not load is named with its error on stderr
+    (and the exit status is 2), the others are still listed."""
+    broken = 0
+    for entry in scenarios.entries():
+        if entry.error is not None:
+            print(f"friwalk: error: {entry.error}", file=sys.stderr)
+            broken += 1
+            continue
+        suffix = f"  [{entry.source}]" if entry.source else ""
+        print(f"{entry.name:28s} {entry.description}{suffix}")
+    return EXIT_USAGE if broken else 0
 
 
 def _cmd_show(args: argparse.Namespace) -> int:

@@ -5,11 +5,14 @@ registry, so a scenario added here is tested for free. A lab's own scenario file
 registry from folders: every ``*.toml`` in a folder given to :func:`add_folder` (``friwalk
 --scenarios-dir DIR``) or listed in the ``FRIWALK_SCENARIOS`` environment variable (folders
 separated by ``os.pathsep``) is registered under its file name without ``.toml``.
-:func:`load` takes a name, a scenario file or a run folder. Importing this package loads no MuJoCo.
+:func:`load` takes a name, a scenario file or a run folder; :func:`entries` lists them all with
+their descriptions, a file that does not load with its error. Importing this package loads no
+MuJoCo.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +25,7 @@ from friwalk_mj.scenarios.beyond import (
     s_curve,
 )
 from friwalk_mj.scenarios.files import (
+    BaseCycle,
     VersionMismatch,
     is_file_source,
     read_run,
@@ -131,6 +135,40 @@ def get(name: str) -> Scenario:
     raise ScenarioError(f"unknown scenario {name!r}; choose one of: {', '.join(names())}")
 
 
+@dataclasses.dataclass(frozen=True)
+class Entry:
+    """One registered scenario, as ``friwalk list`` shows it.
+
+    Attributes:
+        name: the registered name.
+        description: the scenario's one line; empty when its file does not load.
+        source: the file it comes from, None for a built-in scenario.
+        error: why its file does not load (what ``get(name)`` raises), None when it loads.
+    """
+
+    name: str
+    description: str
+    source: Path | None
+    error: str | None = None
+
+
+def entries() -> list[Entry]:
+    """Every registered scenario in the order of :func:`names`, with its description: a file
+    that does not load is an entry with its error, so the other files are still listed.
+
+    Raises:
+        ScenarioError: the folders themselves do not fit (see :func:`names`).
+    """
+    listed = []
+    for name in names():
+        where = source(name)
+        try:
+            listed.append(Entry(name, get(name).description, where))
+        except ScenarioError as error:
+            listed.append(Entry(name, "", where, str(error)))
+    return listed
+
+
 def load(name_or_file: str | os.PathLike[str]) -> Scenario:
     """A scenario from a registered name, a TOML scenario file, a run's ``scenario.json`` or
     its run folder."""
@@ -151,12 +189,15 @@ def load(name_or_file: str | os.PathLike[str]) -> Scenario:
 __all__ = [
     "DEFAULT",
     "FOLDERS_VARIABLE",
+    "BaseCycle",
+    "Entry",
     "PathPiece",
     "PathSpec",
     "Scenario",
     "ScenarioError",
     "VersionMismatch",
     "add_folder",
+    "entries",
     "folders",
     "get",
     "is_file_source",

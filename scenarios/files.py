@@ -13,9 +13,15 @@ A scenario file is TOML whose keys are the dotted names of ``--set``, written as
 
 It is parsed by the standard library's ``tomllib`` and never evaluated. Without ``base`` the
 file gives at least ``[path]``; ``name`` defaults to the file's stem, ``initial_pose`` to the
-start of the path (also with ``base``, when the file gives a path), every other key to its
-default. With ``base``, a table changes only the keys it names. Values must have the field's type (a number where a number is expected, ...); each
-error names the file and the key and says what is allowed.
+start of the path, every other key to its default. With ``base``, a table changes only the keys
+it names, as ``--set`` does: ``[path]`` with only ``corner_radius = 0.8`` rounds the base's own
+path's corners. With ``base`` and without ``initial_pose``, a ``[path]`` that gives a new path
+(``waypoints`` or ``pieces``) or moves where the path starts (``start``, ``heading``) starts the
+walker at the new path's start, at its start heading; ``initial_pose`` in the file wins, and
+``corner_radius`` alone keeps the base's initial pose (``overrides``). A base may be another
+file of a scenarios folder, but the bases may not form a cycle. Values must have the field's
+type (a number where a number is expected, ...); each error names the file and the key and says
+what is allowed.
 
 A run folder's ``scenario.json`` holds the resolved scenario with the package versions that ran
 it; loading it back gives the same scenario (the same seed, so the same run), with a
@@ -24,6 +30,7 @@ it; loading it back gives the same scenario (the same seed, so the same run), wi
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import inspect
 import json
@@ -44,6 +51,7 @@ from friwalk_mj.versions import package_versions
 __all__ = [
     "BASE_KEY",
     "FILE_SUFFIXES",
+    "BaseCycle",
     "VersionMismatch",
     "is_file_source",
     "read_run",
@@ -54,6 +62,16 @@ __all__ = [
 BASE_KEY = "base"
 FILE_SUFFIXES = (".toml", ".json")
 RUN_FILE = "scenario.json"
+
+# The scenario files being read, outermost first, with the name each was given by: a file
+# whose base leads back to one of them is a cycle, not a recursion without end.
+_reading: contextvars.ContextVar[tuple[tuple[Path, Path], ...]] = contextvars.ContextVar(
+    "friwalk_scenario_files_reading", default=()
+)
+
+
+class BaseCycle(ScenarioError):
+    """Scenario files whose ``base`` leads back to themselves; names the files of the cycle."""
 
 
 class VersionMismatch(UserWarning):
@@ -88,10 +106,34 @@ def read_toml(path: str | os.PathLike[str]) -> Scenario:
     Raises:
         ScenarioError: the file is missing or not TOML, or a key or value does not fit; the
             message names the file and the key.
+        BaseCycle: the file's base is a scenario file whose bases lead back to it; the message
+            names the files of the cycle.
     """
+    file = Path(path)
+    reading = _reading.get()
+    try:
+        key = file.resolve()
+    except (OSError, ValueError):  # reading it says what is wrong with the name
+        key = file.absolute()
+    keys = [resolved for resolved, _ in reading]
+    if key in keys:
+        chain = [str(given) for _, given in reading[keys.index(key) :]] + [str(file)]
+        if len(chain) == 2:
+            raise BaseCycle(f"{file}: its base is the file itself; base must be another scenario")
+        raise BaseCycle(
+            f"scenario files whose bases form a cycle: {' -> '.join(chain)} (each file's base is "
+            "the next); base one of them on another scenario, or give it a [path] instead"
+        )
+    token = _reading.set((*reading, (key, file)))
+    try:
+        return _read_toml(file)
+    finally:
+        _reading.reset(token)
+
+
+def _read_toml(file: Path) -> Scenario:
     from friwalk_mj.scenarios import get, names
 
-    file = Path(path)
     try:
         data = tomllib.loads(file.read_text(encoding="utf-8"))
     except OSError as error:
@@ -120,12 +162,15 @@ def read_toml(path: str | os.PathLike[str]) -> Scenario:
             raise ScenarioError(f"base must be a scenario name, got {base_name!r}")
         try:
             base = get(base_name)
+        except BaseCycle:
+            raise
         except ScenarioError as error:
             raise ScenarioError(f"base: {error}") from None
         data.setdefault("description", f"{base.description} (changed by {file.name})")
-        if "path" in data and "initial_pose" not in data:
-            data["initial_pose"] = _pose_at_start(data["path"])
+        # Merged with the base's path, as --set is; a new path also brings the walker to it.
         return typing.cast(Scenario, with_values(base, data))
+    except BaseCycle:
+        raise
     except ScenarioError as error:
         raise ScenarioError(f"{file}: {error}") from None
 

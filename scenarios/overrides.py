@@ -2,24 +2,35 @@
 
 Values are converted by the declared type of the field they address, never by evaluating code.
 From the command line they are text: numbers with ``float``/``int``, booleans from true/false,
-text as it is, lists from JSON (``--set path.waypoints=[[0,0],[5,0]]``). From a scenario file
-or a run's ``scenario.json`` they are typed already (TOML or JSON numbers, booleans, strings,
-arrays and tables) and must match the field's type. The field's own validation then checks the
-value; every error names the key and says what is allowed.
+text as it is, lists in JSON or as TOML arrays (``--set path.waypoints=[[0,0],[5,0]]``, ``--set
+'path.pieces=[{length = 3.0}, {length = 1.5, radius = 1.0}]'``). From a scenario file or a run's
+``scenario.json`` they are typed already (TOML or JSON numbers, booleans, strings, arrays and
+tables) and must match the field's type. The field's own validation then checks the value;
+every error names the key and says what is allowed.
+
+A change to the path moves the walker with it, the same from ``--set`` and from a scenario
+file's ``[path]`` table: a new path (``path.waypoints`` or ``path.pieces``), or a ``path.start``
+or ``path.heading`` that moves where the path starts, puts the initial pose at the new path's
+start, at its start heading, unless the same ``--set`` list (or the same file) gives
+``initial_pose``, which then wins. ``path.corner_radius`` alone keeps the initial pose.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import tomllib
 import types
 import typing
 from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 
-from friwalk_mj.scenarios.scenario import Scenario, ScenarioError
+from friwalk_mj.scenarios.scenario import PathSpec, Scenario, ScenarioError
 
 __all__ = ["build", "parse_assignment", "with_overrides", "with_values"]
+
+# The path keys that give a path anew: the walker starts on it unless initial_pose is given.
+_NEW_PATH_KEYS = frozenset({"waypoints", "pieces"})
 
 # A value nested deeper than this is not a path, a pose or a scenario.
 _MAX_DEPTH = 8
@@ -65,12 +76,29 @@ def _from_text(key: str, text: str, hint: Any) -> Any:
         except ValueError:
             raise ScenarioError(f"{key} wants a number, got {text!r}") from None
     if origin is tuple:
-        try:
-            data = json.loads(text)
-        except (json.JSONDecodeError, RecursionError):
-            raise ScenarioError(f"{key} wants a JSON list such as [1, 2], got {text!r}") from None
-        return _typed(key, data, hint, 0)
+        return _typed(key, _list_from_text(key, text, hint), hint, 0)
     raise ScenarioError(f"{key} cannot be set from the command line")
+
+
+def _list_from_text(key: str, text: str, hint: Any) -> Any:
+    """A list from command-line text, in JSON or as a TOML array (inline tables included)."""
+    try:
+        return json.loads(text)
+    except (json.JSONDecodeError, RecursionError):
+        pass
+    if "\n" not in text and "\r" not in text:  # one value, not a TOML document of several keys
+        try:
+            return tomllib.loads(f"value = {text}")["value"]
+        except (tomllib.TOMLDecodeError, RecursionError):
+            pass
+    items = typing.get_args(hint)
+    if items and isinstance(items[0], type) and dataclasses.is_dataclass(items[0]):
+        example = '[{"length": 3.0}] (JSON) or [{length = 3.0}] (TOML)'
+    elif items and typing.get_origin(items[0]) is tuple:
+        example = "[[0, 0], [5, 0]]"
+    else:
+        example = "[" + ", ".join("0" for item in items if item is not Ellipsis) + "]"
+    raise ScenarioError(f"{key} wants a JSON list or a TOML array, such as {example}, got {text!r}")
 
 
 def _free_value(text: str) -> float | str | bool:
@@ -175,9 +203,33 @@ def build(cls: type, data: Mapping[str, Any], where: str = "", depth: int = 0) -
         raise ScenarioError(f"{where}: {error}" if where else str(error)) from None
 
 
+def _start_pose(path: PathSpec) -> tuple[float, float, float]:
+    """(x [m], y [m], heading [rad]) at the start of ``path``."""
+    built = path.build()
+    x, y = built.start
+    return (x, y, built.heading(0.0))
+
+
+def _start_on_new_path(before: Scenario, after: Scenario, path_keys: Iterable[str]) -> Scenario:
+    """``after`` with its initial pose at its path's start, at the start heading, when the
+    change from ``before`` named the path keys ``path_keys`` (and not ``initial_pose``) and gave
+    a new path (``waypoints`` or ``pieces``) or moved the path's start point or start heading;
+    otherwise ``after`` as it is (a new ``corner_radius`` keeps the initial pose)."""
+    keys = set(path_keys)
+    if not keys:
+        return after
+    start = _start_pose(after.path)
+    if keys & _NEW_PATH_KEYS or start != _start_pose(before.path):
+        return dataclasses.replace(after, initial_pose=start)
+    return after
+
+
 def with_values(obj: Any, data: Mapping[str, Any], where: str = "") -> Any:
     """``obj`` (a dataclass) with the fields of a nested mapping set, the others kept: a group
-    given as a table changes only the fields it names."""
+    given as a table changes only the fields it names.
+
+    For a scenario, a ``path`` table without ``initial_pose`` that gives a new path or moves
+    its start also starts the walker there, as :func:`with_overrides` does."""
     names = [f.name for f in dataclasses.fields(obj)]
     hints = _hints(type(obj))
     changes = {}
@@ -193,11 +245,15 @@ def with_values(obj: Any, data: Mapping[str, Any], where: str = "") -> Any:
         else:
             changes[name] = _typed(key, value, hints[name], 0)
     try:
-        return _replace(obj, changes)
+        changed = _replace(obj, changes)
     except ScenarioError:
         raise
     except (ValueError, TypeError) as error:
         raise ScenarioError(f"{where}: {error}" if where else str(error)) from None
+    path = data.get("path")
+    if isinstance(obj, Scenario) and isinstance(path, Mapping) and "initial_pose" not in data:
+        return _start_on_new_path(obj, changed, path)
+    return changed
 
 
 def _replace_path(obj: Any, parts: list[str], text: str, full_key: str) -> Any:
@@ -229,12 +285,28 @@ def _replace_path(obj: Any, parts: list[str], text: str, full_key: str) -> Any:
 
 
 def with_overrides(scenario: Scenario, overrides: Mapping[str, str] | Iterable[str]) -> Scenario:
-    """Apply dotted ``KEY=VALUE`` overrides (text, converted by field type), in order."""
+    """Apply dotted ``KEY=VALUE`` overrides (text, converted by field type), in order.
+
+    A new path (``path.waypoints`` or ``path.pieces``), or a ``path.start`` or ``path.heading``
+    that moves where the path starts, starts the walker at the new path's start, at its start
+    heading, unless the same overrides give ``initial_pose`` (which then wins, in any order);
+    ``path.corner_radius`` alone keeps the initial pose. A scenario file's ``[path]`` table does
+    the same (:func:`with_values`).
+    """
     items: Iterable[tuple[str, str]]
     if isinstance(overrides, Mapping):
         items = overrides.items()
     else:
         items = [parse_assignment(item) for item in overrides]
+    before = scenario
+    path_keys: list[str] = []
+    pose_given = False
     for key, value in items:
-        scenario = _replace_path(scenario, key.split("."), value, key)
-    return scenario
+        parts = key.split(".")
+        scenario = _replace_path(scenario, parts, value, key)
+        if parts[0] == "path":
+            path_keys += parts[1:2]
+        pose_given = pose_given or parts[0] == "initial_pose"
+    if pose_given:
+        return scenario
+    return _start_on_new_path(before, scenario, path_keys)

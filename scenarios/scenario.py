@@ -10,6 +10,7 @@ that names it. Dotted overrides (``--set guidance.T_d=0.02``) are in
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -27,7 +28,8 @@ from friwalk_mj.controllers.validation import (
     integer,
     number,
     one_of,
-    positive,
+    plain_fields,
+    up_to,
 )
 from friwalk_mj.faults import FaultParams
 from friwalk_mj.people import PersonParams
@@ -59,7 +61,7 @@ class PathPiece:
     """One piece of a path given piece by piece: a straight segment or a circular arc.
 
     Attributes:
-        length: arc length of the piece [m], > 0.
+        length: arc length of the piece [m], in (0, 1e5].
         curvature: signed curvature [1/m], > 0 turning left; 0 (the default) is straight;
             else at least ``controllers.path.MIN_CURVATURE`` (1e-5) in size.
         radius: the arc's signed radius [m] (> 0 left), instead of the curvature: the
@@ -72,8 +74,7 @@ class PathPiece:
     radius: float | None = None
 
     def __post_init__(self) -> None:
-        positive("path.pieces", "length", self.length)
-        in_range("path.pieces", "length", self.length, 0.0, MAX_PATH_LENGTH, "m")
+        up_to("path.pieces", "length", self.length, MAX_PATH_LENGTH, "m")
         in_range("path.pieces", "curvature", self.curvature, -MAX_CURVATURE, MAX_CURVATURE, "1/m")
         if self.radius is not None:
             number("path.pieces", "radius", self.radius)
@@ -223,13 +224,13 @@ class Scenario:
         sensors: encoder, IMU and localisation figures; localisation is truth plus their noise.
         faults: injected sensor, brake and push faults (none by default).
         monitor: thresholds of the on-board fault checks.
-        duration: longest simulated time [s], at most one day; the run ends earlier when the
-            path is completed.
+        duration: longest simulated time [s], in (0, 86400]: above 0 and at most one day; the
+            run ends earlier when the path is completed.
         seed: seed of every random source of the run, an integer in [0, 2^64 - 1].
         control_period: guidance and person update period [s], in [0.001, 0.1] and a whole
             multiple of the plant's physics step.
         goal_tolerance: the path counts as completed when the walker crosses the normal line at
-            the path's end within this lateral distance of the end point [m].
+            the path's end within this lateral distance of the end point [m], in (0, 10].
     """
 
     name: str
@@ -254,6 +255,8 @@ class Scenario:
     goal_tolerance: float = 1.0
 
     def __post_init__(self) -> None:
+        # Stored as Python numbers: numpy's are refused by JSON, so by the run's scenario.json.
+        plain_fields(self)
         if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
             raise ScenarioError(
                 f"name must be 1-100 letters, digits, '.', '_', '+' or '-' (a name, not a "
@@ -279,6 +282,13 @@ class Scenario:
             raise ScenarioError(
                 f"controller_params must map names to numbers, text or booleans, got {params!r}"
             )
+        for key, value in params.items():
+            # JSON has no nan or inf: the run's scenario.json could not give them back.
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ScenarioError(
+                    f"controller_params.{key} must be a finite number (or text, or true/false), "
+                    f"got {value!r}"
+                )
         object.__setattr__(self, "controller_params", dict(params))  # the scenario's own copy
         one_of("", "plant", self.plant, PLANTS)
         one_of("", "estimator", self.estimator, ESTIMATORS)
@@ -288,12 +298,10 @@ class Scenario:
         in_range("initial_pose", "x", pose[0], -MAX_COORDINATE, MAX_COORDINATE, "m")
         in_range("initial_pose", "y", pose[1], -MAX_COORDINATE, MAX_COORDINATE, "m")
         in_range("initial_pose", "theta", pose[2], -MAX_HEADING, MAX_HEADING, "rad")
-        in_range("", "duration", self.duration, 0.0, MAX_DURATION, "s")
-        positive("", "duration", self.duration)
+        up_to("", "duration", self.duration, MAX_DURATION, "s")
         in_range("", "control_period", self.control_period, *CONTROL_PERIOD_RANGE, "s")
         integer("", "seed", self.seed, 0, MAX_SEED)
-        in_range("", "goal_tolerance", self.goal_tolerance, 0.0, MAX_GOAL_TOLERANCE, "m")
-        positive("", "goal_tolerance", self.goal_tolerance)
+        up_to("", "goal_tolerance", self.goal_tolerance, MAX_GOAL_TOLERANCE, "m")
 
 
 def to_dict(scenario: Scenario) -> dict[str, Any]:
