@@ -1,8 +1,9 @@
 """friwalk-mj: a passive walker guided by braking its rear wheels, simulated in MuJoCo.
 
 ``friwalk_mj.run(scenario, out_dir=None)`` runs a scenario (``friwalk_mj.scenarios.get``,
-``load``) and returns its metrics and time series; ``friwalk_mj.load_run(DIR)`` reads a run
-folder back (metrics, scenario, per-tick series).
+``load``, or a registered name or scenario file as ``friwalk run`` takes it) and returns its
+metrics and time series; ``friwalk_mj.load_run(DIR)`` reads a run folder back (metrics,
+scenario, per-tick series).
 """
 
 from __future__ import annotations
@@ -24,10 +25,14 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 
 def run(
-    scenario: Scenario, out_dir: str | os.PathLike[str] | None = None, **options: Any
+    scenario: Scenario | str | os.PathLike[str],
+    out_dir: str | os.PathLike[str] | None = None,
+    **options: Any,
 ) -> RunResult:
-    """Run ``scenario`` and return its metrics and per-tick series; with ``out_dir`` also write
-    its run folder. ``options`` are those of ``friwalk_mj.runner.run`` (``record``, ``spawn``,
+    """Run ``scenario`` (a ``Scenario``, or a registered name, TOML scenario file, scenario.json
+    or run folder) and return its metrics and per-tick series; with ``out_dir`` also write its
+    run folder. A scenario that cannot be set up is an ``InvalidParameter`` before anything is
+    written. ``options`` are those of ``friwalk_mj.runner.run`` (``record``, ``spawn``,
     ``keep_series``, ``should_stop``, ``origin``, ``overwrite``, ``progress``)."""
     from friwalk_mj.runner import run as _run
 

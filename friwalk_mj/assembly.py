@@ -9,22 +9,25 @@ and the walker's is split again into the sensors' and the faults'.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from friwalk_mj.controllers.brakes import BrakeModel
 from friwalk_mj.controllers.estimation import encoder_speed_resolution, make_estimator
-from friwalk_mj.controllers.interface import ControllerContext
+from friwalk_mj.controllers.interface import Controller, ControllerContext
+from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.loop import BlockSink, ClosedLoop, RunResult
-from friwalk_mj.model import physics_step, walker_params
+from friwalk_mj.model import ModelError, physics_step, walker_params
 from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person, SampledPerson, sample_person
 from friwalk_mj.plant import Plant, Pose, substeps
 from friwalk_mj.plugins import resolve
 from friwalk_mj.scenarios.scenario import Scenario, ScenarioError
 from friwalk_mj.sensors import Sensors
+from friwalk_mj.walker_spec import WalkerSpec
 
 
 def brake_model(scenario: Scenario) -> BrakeModel:
@@ -59,11 +62,13 @@ def controller_params(scenario: Scenario) -> object:
 
 
 def check_scenario(scenario: Scenario) -> None:
-    """What can only be checked against the walker's model and the controller's code:
-    ScenarioError if it does not fit.
+    """What can be checked against the walker's MJCF and the controller's code without building
+    the run: ScenarioError if it does not fit.
 
-    The control period must be a whole multiple of the MJCF's physics step (both plants
-    integrate with it); the model must compile; the controller must import.
+    The controller must import; the walker's scene must compile (its physics step is read from
+    it); the control period must be a whole multiple of that step (both plants integrate with
+    it). What only building the run shows (the walker with its payload standing on its wheels,
+    the controller's factory accepting its context) :func:`make_loop` checks.
     """
     try:
         resolve(scenario.controller)
@@ -77,6 +82,37 @@ def check_scenario(scenario: Scenario) -> None:
         substeps(scenario.control_period, step)
     except ValueError as error:
         raise ScenarioError(f"control_period: {error}") from None
+
+
+def _walker_keys(walker: WalkerSpec) -> str:
+    """The ``walker.*`` keys ``walker`` sets away from the packaged walker's defaults, as
+    ``KEY=VALUE`` (``walker.model`` when it sets none): what a model error comes from."""
+    default = WalkerSpec()
+    changed = [
+        f"walker.{field.name}={getattr(walker, field.name)!r}"
+        for field in dataclasses.fields(walker)
+        if getattr(walker, field.name) != getattr(default, field.name)
+    ]
+    return ", ".join(changed) or f"walker.model={walker.model!r}"
+
+
+def _make_controller(scenario: Scenario, context: ControllerContext) -> Controller:
+    """The scenario's controller from its factory; ScenarioError naming the controller when the
+    factory refuses ``context`` or raises (its exception is the ``__cause__``)."""
+    name = scenario.controller
+    factory = resolve(name)
+    try:
+        return factory(context)
+    except InvalidParameter as error:
+        raise ScenarioError(f"controller {name!r}: {error}") from error
+    except Exception as error:
+        given = (
+            f" in controller_params {context.params!r}" if isinstance(context.params, dict) else ""
+        )
+        raise ScenarioError(
+            f"controller {name!r}: its factory raised {type(error).__name__}: {error} (a bug in "
+            f"the factory, or a value{given} that it does not accept)"
+        ) from error
 
 
 def run_generators(
@@ -96,20 +132,31 @@ def sampled_person(scenario: Scenario, seed: int | None = None) -> SampledPerson
 
 
 def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
-    """The scenario's closed loop, ready to run.
+    """The scenario's closed loop, ready to run: everything a run can fail on before its first
+    tick fails here (the checks of :func:`check_scenario`, the walker's model and plant, the
+    controller from its factory, the estimator, the person).
 
     Raises:
-        InvalidParameter: the controller does not import, or its factory refuses its context.
+        ScenarioError: what :func:`check_scenario` refuses; a walker that cannot be built (its
+            model does not compile with the scenario's payload, floor and slope, or its centre
+            of mass is outside its wheels), naming the ``walker.*`` keys set; a controller whose
+            factory refuses its context or raises, naming the controller.
+        InvalidParameter: the estimator or the person refuses its parameters.
+        ControllerError: a part's ``batch_from`` is neither None nor an integer.
     """
-    plant = plant if plant is not None else make_plant(scenario)
+    check_scenario(scenario)
+    try:
+        plant = plant if plant is not None else make_plant(scenario)
+        # The on-board computer knows its own frame, not what is in its basket or the floor.
+        nominal = walker_params(scenario.walker.nominal)
+        brake = brake_model(scenario)
+    except ModelError as error:
+        raise ScenarioError(f"{_walker_keys(scenario.walker)}: {error}") from error
     dt = scenario.control_period
     path = scenario.path.build()
     person_rng, onboard_rng, controller_rng = run_generators(scenario.seed)
     sensor_rng, fault_rng = onboard_rng.spawn(2)
     x0, y0, theta0 = scenario.initial_pose
-    # The on-board computer knows its own frame, not what is in its basket or the floor.
-    nominal = walker_params(scenario.walker.nominal)
-    brake = brake_model(scenario)
     sensors = scenario.sensors
     context = ControllerContext(
         name=scenario.controller,
@@ -121,7 +168,7 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
         rng=controller_rng,
         params=controller_params(scenario),
     )
-    controller = resolve(scenario.controller)(context)
+    controller = _make_controller(scenario, context)
     estimator = make_estimator(scenario.estimator, nominal, dt, sensors.estimator_params(), brake)
     onboard = Onboard(context, estimator, scenario.monitor, controller)
     # The person feels the real walker (payload included), which the plant reports.
@@ -161,6 +208,7 @@ def simulate(
     """Run ``scenario`` to completion or its duration; return its metrics and series.
 
     Raises:
+        InvalidParameter: the run cannot be set up (:func:`make_loop`); nothing was run.
         RunAborted: the run stopped early; its ``result`` has the partial metrics and series.
     """
     loop = make_loop(scenario, plant=plant)

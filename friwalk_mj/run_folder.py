@@ -8,6 +8,9 @@ one run. Decisions:
   beside its own (an old recording beside new metrics). It is refused, or, when asked
   (``overwrite``, ``--overwrite``), removed whole first; a folder that holds files but no
   ``scenario.json`` is not a run folder and is never removed.
+- Nothing is written before the run is set up whole (``friwalk_mj.assembly.make_loop``: the
+  walker's model and plant, the controller from its factory, the person): a scenario that
+  cannot start is an error that leaves no folder, and leaves one it would replace as it was.
 - ``scenario.json`` is written first, then ``metrics.json`` with ``status: "not finished"``,
   replaced (atomically) when the run ends, so a run killed by SIGKILL or a power cut leaves a
   folder that says it did not finish (a missing ``metrics.json`` says so too), never the
