@@ -155,12 +155,11 @@ def _league_parser(commands: argparse._SubParsersAction) -> None:
 
 
 def _cmd_league(args: argparse.Namespace) -> int:
-    from friwalk_mj.league import LeagueSpec, run_league
+    from friwalk_mj.league import LeagueSpec, run_league, split_names
 
-    split = [name.strip() for name in args.controllers.split(",") if name.strip()]
     spec = LeagueSpec(
-        controllers=tuple(split),
-        scenarios=tuple(n.strip() for n in args.scenarios.split(",") if n.strip()),
+        controllers=split_names(args.controllers, "--controllers"),
+        scenarios=split_names(args.scenarios, "--scenarios"),
         seeds=args.seeds,
         overrides=tuple(args.overrides),
         record=args.record,

@@ -97,6 +97,23 @@ class LeagueResult(SweepResult):
     """A league's runs and rows (run order: scenario, then controller, then seed)."""
 
 
+def split_names(text: str, option: str) -> tuple[str, ...]:
+    """The names of a comma-separated list (``--controllers paper,bangbang``), stripped.
+
+    SweepError, naming ``option``, for an empty entry (``paper,,none``, a trailing comma): a
+    name left out by mistake is not dropped without a word.
+    """
+    names = tuple(name.strip() for name in text.split(","))
+    if not text.strip():
+        raise SweepError(f"{option} wants at least one name (names separated by commas)")
+    if not all(names):
+        raise SweepError(
+            f"{option} {text!r} has an empty name (entry {names.index('') + 1} of "
+            f"{len(names)}); give the names separated by single commas, none left empty"
+        )
+    return names
+
+
 def expand_league(spec: LeagueSpec) -> list[RunSpec]:
     """Every run of the league, validated before any starts (names, controllers, overrides)."""
     if not spec.controllers:
@@ -104,6 +121,12 @@ def expand_league(spec: LeagueSpec) -> list[RunSpec]:
     if not spec.scenarios:
         raise SweepError("a league needs at least one scenario")
     for what, names in (("controller", spec.controllers), ("scenario", spec.scenarios)):
+        empty = [i for i, name in enumerate(names) if not name.strip()]
+        if empty:
+            raise SweepError(
+                f"--{what}s has an empty name (entry {empty[0] + 1} of {len(names)}: "
+                f"{names[empty[0]]!r}); every entry must name a {what}"
+            )
         repeated = sorted({n for n in names if names.count(n) > 1})
         if repeated:
             raise SweepError(f"--{what}s lists {', '.join(repeated)} twice")

@@ -9,7 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from friwalk_mj.league import LeagueSpec, expand_league, render_markdown, run_league
+from friwalk_mj.league import (
+    LeagueSpec,
+    expand_league,
+    render_markdown,
+    run_league,
+    split_names,
+)
 from friwalk_mj.metrics import compute_metrics
 from friwalk_mj.records import SERIES_KEYS
 from friwalk_mj.sweep import SweepError
@@ -51,6 +57,31 @@ def test_league_refuses_what_it_cannot_run() -> None:
         expand_league(LeagueSpec(scenarios=("nope",), overrides=SHORT))
     with pytest.raises(ValueError, match="controller must be one of"):
         expand_league(LeagueSpec(controllers=("kalman",), scenarios=("paper-cooperative",)))
+
+
+def test_an_empty_name_in_a_list_is_refused_not_dropped() -> None:
+    """Before, ``--controllers paper,,none`` ran a league of paper and none without a word."""
+    assert split_names("paper, bangbang,none", "--controllers") == ("paper", "bangbang", "none")
+    for text, entry in (("paper,,none", "entry 2 of 3"), ("paper,", "entry 2 of 2")):
+        with pytest.raises(
+            SweepError, match=f"--controllers '{text}' has an empty name \\({entry}"
+        ):
+            split_names(text, "--controllers")
+    with pytest.raises(SweepError, match="--scenarios wants at least one name"):
+        split_names(" ", "--scenarios")
+    with pytest.raises(SweepError, match="--controllers has an empty name \\(entry 2 of 3"):
+        expand_league(LeagueSpec(controllers=("paper", "", "none"), overrides=SHORT))
+    with pytest.raises(SweepError, match="--scenarios has an empty name"):
+        expand_league(LeagueSpec(scenarios=("paper-cooperative", " "), overrides=SHORT))
+
+
+def test_the_command_refuses_an_empty_controller_name(tmp_path, capsys) -> None:
+    from friwalk_mj.cli import main
+
+    out = tmp_path / "league"
+    assert main(["league", "--controllers", "paper,,none", "--out", str(out)]) == 2
+    assert "--controllers 'paper,,none' has an empty name" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_the_tables_show_quartiles_per_controller() -> None:

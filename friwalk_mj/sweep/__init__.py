@@ -18,16 +18,20 @@ Decisions:
   key in the order given, from a generator seeded with ``SeedSequence(run seed,
   spawn_key=(JITTER_STREAM,))``: a stream of its own, independent of the run's person and sensor
   streams. Like the seed, it depends on the seed index only, so each grid point sees the same
-  population. The drawn values are columns ``jitter:KEY`` of ``results.csv``.
+  population. The drawn values are columns ``jitter:KEY`` of ``results.csv``. A drawn value is
+  a real number: an integer field is refused up front (sweep it with ``--grid``), not rounded.
 - Run id (its directory name): readable grid values and seed index, then 10 hex digits of a
   BLAKE2b hash of the scenario name and the run's full override list. Changing any argument that
   changes a run changes its id, so resuming never reuses a run made with other parameters.
 - Resume: a run whose ``metrics.json`` says ``finished`` or ``failed`` is not run again (an
   ``interrupted`` run, or one with no metrics, is). Each metrics.json is written atomically.
 - Failures: an exception in a run (``RunAborted`` or any other) makes a ``failed`` run with its
-  ``error``; the sweep goes on. A worker process that dies (a crash in native code) breaks a local
-  pool: the runs that were in flight are then retried one by one, each in a fresh process, and
-  the one whose process dies again is recorded as failed.
+  ``error``; the sweep goes on. So does a ``SystemExit`` or ``KeyboardInterrupt`` that the run's
+  own code raises (a user's controller): only SIGINT or SIGTERM to the sweep's process stops the
+  sweep (``backends`` module docstring), whatever the workers and the batch size. A worker
+  process that dies (a crash in native code) breaks a local pool: the runs that were in flight
+  are then retried one by one, each in a fresh process, and the one whose process dies again is
+  recorded as failed.
 - Reproducible files: ``results.csv`` and ``summary.csv`` hold no wall-clock figures (those are in
   ``timing.csv``), so 1 worker, N workers and Dask give byte-identical files.
 - Workers: local runs use a process pool (``spawn``: no fork of a threaded parent), ``workers``

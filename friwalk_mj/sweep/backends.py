@@ -14,6 +14,13 @@ Decisions:
   so resuming runs that run again. Linux sends the signal when the *thread* that started the
   worker ends: the workers are started by the thread that runs the sweep, which outlives them.
   Windows does not re-parent, so there the workers still outlive a killed sweep.
+- What a run raises is its failure, whatever it is: an exception, and also a ``SystemExit`` or a
+  ``KeyboardInterrupt`` that its own code (a user's controller) raises, unless a signal stopped
+  the sweep. A ``KeyboardInterrupt`` is a Ctrl-C only when SIGINT or SIGTERM reached the sweep's
+  process: ``noting_signals`` (around a sweep, in its process) notes them before their handlers
+  run. Workers ignore SIGINT and note nothing, so there any of them is the run's. A run that
+  raised one of these in a batch stopped the batched loop's every walker: its runs still
+  running run again, each alone, where it fails alone.
 - Dask: ``--scheduler`` must read ``[SCHEME://]HOST:PORT`` (scheme tcp, tls, ws or wss; port
   1-65535); anything else is refused at once, before distributed is imported. A well-formed
   address must then answer Dask's ``identity`` call within ``CONNECT_TIMEOUT_S``, asked from a
@@ -38,10 +45,13 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from friwalk_mj.files import read_json, write_json
 from friwalk_mj.sweep.spec import RunSpec, SweepError, resolve
+
+if TYPE_CHECKING:
+    from friwalk_mj.loop import RunAborted
 
 # <linux/prctl.h>: the signal a process gets when its parent dies.
 PR_SET_PDEATHSIG = 1
@@ -63,6 +73,62 @@ THREAD_VARIABLES = (
 )
 
 
+class _SignalNote:
+    """The SIGINT or SIGTERM that reached this process while a sweep ran in it
+    (:func:`noting_signals`), or None."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+
+
+_SIGNALS = _SignalNote()
+_NOTED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def noting_signals() -> Iterator[None]:
+    """Note SIGINT and SIGTERM in this process while the block runs, then hand them to the
+    handler they had (Python's, or ``friwalk``'s: it raises KeyboardInterrupt), so that a
+    ``KeyboardInterrupt`` a run raises itself is told from a Ctrl-C (:func:`stopped_by_signal`).
+
+    A signal without a Python handler (ignored, or the default action of SIGTERM: the process
+    ends) is left as it is. Outside the main thread no handler can be set, and no signal's
+    KeyboardInterrupt reaches the thread either.
+    """
+    saved = _SIGNALS.received
+    _SIGNALS.received = None
+    previous: dict[int, Callable[[int, Any], Any]] = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in _NOTED_SIGNALS:
+            handler = signal.getsignal(sig)
+            if callable(handler):
+                previous[sig] = handler
+
+        def note(signum: int, frame: Any) -> None:
+            _SIGNALS.received = signum
+            previous[signum](signum, frame)
+
+        for signum in previous:
+            signal.signal(signum, note)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        _SIGNALS.received = saved
+
+
+def stopped_by_signal() -> bool:
+    """Whether SIGINT or SIGTERM reached this process during the sweep (:func:`noting_signals`)."""
+    return _SIGNALS.received is not None
+
+
+def _own(error: BaseException) -> bool:
+    """Whether ``error``, raised by a run, is that run's failure: any ``Exception``, and any
+    other (``SystemExit``, ``KeyboardInterrupt``...) unless a signal is stopping the sweep."""
+    return isinstance(error, Exception) or not stopped_by_signal()
+
+
 # --------------------------------------------------------------------------------------------
 # One run (the same function on every backend)
 
@@ -77,7 +143,10 @@ def execute(run: RunSpec, runs_dir: str, record: bool) -> dict[str, Any]:
     """Run one sweep run into ``runs_dir/<id>/`` and return its metrics.json content.
 
     Never raises for a failed run: any exception becomes ``status: failed`` with ``error`` (and
-    ``traceback`` when it is not a ``RunAborted``), written to metrics.json like a normal run's.
+    ``traceback`` when it is not a ``RunAborted``), written to metrics.json like a normal run's,
+    and so does a ``SystemExit`` or ``KeyboardInterrupt`` the run raises itself (module
+    docstring); only one that a signal to the sweep caused goes on out (a ``KeyboardInterrupt``
+    the loop caught then gives ``status: interrupted``).
     """
     from friwalk_mj.loop import RunAborted
     from friwalk_mj.runner import run as run_scenario
@@ -88,9 +157,13 @@ def execute(run: RunSpec, runs_dir: str, record: bool) -> dict[str, Any]:
         scenario = resolve(run)
         # The sweep owns its run folders: one that holds an unfinished run is run again.
         run_scenario(scenario, run_dir, record=record, keep_series=False, overwrite=True)
-    except RunAborted:
-        pass  # the runner wrote metrics.json with status, error and the partial metrics
-    except Exception as error:
+    except RunAborted as aborted:
+        # The runner wrote metrics.json with status, error and the partial metrics.
+        if aborted.status == "interrupted" and not stopped_by_signal():
+            return _interrupted_itself(aborted, metrics_path)
+    except BaseException as error:
+        if not _own(error):
+            raise
         return _failure(error, metrics_path)
     written = read_metrics(metrics_path)
     if written is None:
@@ -98,19 +171,46 @@ def execute(run: RunSpec, runs_dir: str, record: bool) -> dict[str, Any]:
     return written
 
 
+def _error_text(error: BaseException) -> str:
+    """``error`` for the ``error`` column; one that is no ``Exception`` says whose it was."""
+    if isinstance(error, Exception):
+        return f"{type(error).__name__}: {error}"
+    said = f": {error}" if str(error) else ""
+    return f"{type(error).__name__}{said} (raised inside the run)"
+
+
 def _failure(error: BaseException, metrics_path: Path) -> dict[str, Any]:
     """The metrics.json content of a run that raised ``error`` (with the traceback being
     handled), written where it can be."""
     payload = {
         "status": "failed",
-        "error": f"{type(error).__name__}: {error}",
+        "error": _error_text(error),
         "traceback": traceback.format_exc(),
     }
+    _write_payload(metrics_path, payload)
+    return payload
+
+
+def _interrupted_itself(aborted: RunAborted, metrics_path: Path) -> dict[str, Any]:
+    """The metrics.json content of a run whose own code raised the ``KeyboardInterrupt`` that
+    the loop reported as ``aborted`` (status interrupted, with no signal to the sweep): the
+    runner's content, partial metrics and all, as a failure."""
+    cause = aborted.cause
+    payload = {
+        **(read_metrics(metrics_path) or {}),
+        "status": "failed",
+        "error": _error_text(cause),
+        "traceback": "".join(traceback.format_exception(cause)),
+    }
+    _write_payload(metrics_path, payload)
+    return payload
+
+
+def _write_payload(metrics_path: Path, payload: dict[str, Any]) -> None:
     try:
         write_json(metrics_path, payload)
     except OSError:
         pass  # not writable from here: the sweep writes it on its side
-    return payload
 
 
 Job = tuple[RunSpec, ...]
@@ -128,7 +228,12 @@ def execute_job(job: Job, runs_dir: str, record: bool) -> list[dict[str, Any]]:
 def execute_batch(runs: Sequence[RunSpec], runs_dir: str, record: bool) -> list[dict[str, Any]]:
     """Run ``runs`` in lockstep (``friwalk_mj.batch``) into ``runs_dir/<id>/``, each with the
     files :func:`execute` gives it, written as each run ends; return their metrics.json
-    contents in order. A run that cannot start, or fails, is that run's failure only."""
+    contents in order. A run that cannot start, or fails, is that run's failure only.
+
+    A ``KeyboardInterrupt`` or ``SystemExit`` that a run raises itself (no signal to the sweep:
+    module docstring) stops the batched loop, every walker still running with it; those runs
+    are then run again, each alone (:func:`execute`), so that the one that raised it fails
+    alone and the others give what they give in any batch."""
     from friwalk_mj.assembly import make_loop
     from friwalk_mj.batch.loop import Outcome, run_loops
     from friwalk_mj.loop import ClosedLoop, RunAborted, RunResult
@@ -136,6 +241,13 @@ def execute_batch(runs: Sequence[RunSpec], runs_dir: str, record: bool) -> list[
 
     payloads: dict[int, dict[str, Any]] = {}
     started: list[tuple[int, RunFiles, ClosedLoop]] = []
+
+    def close_unfinished() -> None:
+        for k, files, _ in started:
+            if k not in payloads:
+                with contextlib.suppress(Exception):
+                    files.close()
+
     for k, run in enumerate(runs):
         run_dir = Path(runs_dir) / run.id
         files = None
@@ -143,10 +255,13 @@ def execute_batch(runs: Sequence[RunSpec], runs_dir: str, record: bool) -> list[
             scenario = resolve(run)
             files = RunFiles(scenario, run_dir, record=record, overwrite=True)
             started.append((k, files, make_loop(scenario)))
-        except Exception as error:
+        except BaseException as error:
             if files is not None:
                 with contextlib.suppress(Exception):
                     files.close()
+            if not _own(error):
+                close_unfinished()
+                raise
             payloads[k] = _failure(error, run_dir / "metrics.json")
 
     def done(i: int, outcome: Outcome) -> None:
@@ -169,17 +284,30 @@ def execute_batch(runs: Sequence[RunSpec], runs_dir: str, record: bool) -> list[
             written = {"status": "failed", "error": f"no readable {metrics_path}"}
         payloads[k] = written
 
-    run_loops(
-        [loop for _, _, loop in started],
-        [files.sinks for _, files, _ in started],
-        keep_series=False,
-        on_done=done,
-    )
+    try:
+        run_loops(
+            [loop for _, _, loop in started],
+            [files.sinks for _, files, _ in started],
+            keep_series=False,
+            on_done=done,
+        )
+    except BaseException as error:  # a SystemExit a walker's code raised, or a signal's
+        close_unfinished()
+        if not _own(error):
+            raise
+    stopped = [
+        k
+        for k in range(len(runs))
+        if k not in payloads
+        or (payloads[k].get("status") == "interrupted" and not stopped_by_signal())
+    ]
+    for k in stopped:
+        payloads[k] = execute(runs[k], runs_dir, record)
     return [payloads[k] for k in range(len(runs))]
 
 
 def _lost(error: BaseException) -> dict[str, Any]:
-    return {"status": "failed", "error": f"{type(error).__name__}: {error}"}
+    return {"status": "failed", "error": _error_text(error)}
 
 
 # --------------------------------------------------------------------------------------------
@@ -286,7 +414,9 @@ def _isolated(run: RunSpec, call: Call) -> dict[str, Any]:
         return pool.submit(call, (run,)).result()[0]
     except BrokenProcessPool as error:
         return {"status": "failed", "error": f"worker process died running it ({error})"}
-    except Exception as error:
+    except BaseException as error:  # what the worker raised (module docstring)
+        if not _own(error):
+            raise
         return _lost(error)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -320,7 +450,9 @@ def _local_pool(
                         suspects.extend(job)
                         broken = True
                         continue
-                    except Exception as error:  # e.g. the result did not pickle
+                    except BaseException as error:  # e.g. the result did not pickle
+                        if not _own(error):
+                            raise
                         payloads = [_lost(error)] * len(job)
                     yield from zip(job, payloads, strict=True)
                 if broken:
@@ -449,7 +581,9 @@ def _dask(jobs: Sequence[Job], call: Call, client: Any) -> Iterator[tuple[RunSpe
             job = by_key[future.key]
             try:
                 payloads = future.result()
-            except Exception as error:  # KilledWorker, a worker without friwalk-mj...
+            except BaseException as error:  # KilledWorker, a worker without friwalk-mj...
+                if not _own(error):
+                    raise
                 payloads = [_lost(error)] * len(job)
             yield from zip(job, payloads, strict=True)
     finally:

@@ -27,6 +27,7 @@ from friwalk_mj.sweep.backends import (
     connect_scheduler,
     default_workers,
     execute_job,
+    noting_signals,
     read_metrics,
 )
 from friwalk_mj.sweep.folder import claim
@@ -138,15 +139,21 @@ def execute_runs(
             :data:`DEFAULT_BATCH`, fewer when there are fewer runs per worker; 1: each run
             alone on the scalar loop). The results do not depend on it.
 
+    Any exception a run raises is that run's failure, a ``SystemExit`` or ``KeyboardInterrupt``
+    its own code raises too; only SIGINT or SIGTERM to this process stops the sweep
+    (``backends.noting_signals``), the same on every backend, with any workers and batch.
+
     Raises:
         SweepError: bad workers or scheduler, a scheduler that does not answer, a folder in use
             or holding another sweep; nothing has run then.
+        KeyboardInterrupt: Ctrl-C or SIGTERM; ``writer`` has written the runs done first.
     """
     check_backend(workers, scheduler)
     check_batch(batch)
     client = connect_scheduler(scheduler) if scheduler is not None else None
     try:
-        with claim(out, manifest, definition, overwrite):
+        # Noted, so that a KeyboardInterrupt a run raises itself is its failure, not a Ctrl-C.
+        with noting_signals(), claim(out, manifest, definition, overwrite):
             return _execute(
                 runs,
                 out / "runs",

@@ -174,6 +174,19 @@ def _check_path(scenario: Scenario, where: str) -> None:
         raise ScenarioError(f"{where}: {error}") from None
 
 
+def _check_real(scenario: Scenario, key: str, value: int) -> None:
+    """SweepError unless ``key``, which holds the integer ``value``, takes real numbers (a float
+    field may hold an int): a jittered value is a real number, and rounding it would change the
+    distribution asked for (and could give 0 or a value a field refuses)."""
+    try:
+        with_overrides(scenario, [f"{key}={float(value)!r}"])
+    except ScenarioError:
+        raise SweepError(
+            f"--jitter {key}: {key} is an integer ({value}), and jitter draws real numbers; "
+            f"jitter a real-valued field, or sweep this one with --grid {key}=V1,V2,..."
+        ) from None
+
+
 def definition(spec: SweepSpec, base: Scenario) -> dict[str, Any]:
     """What decides a sweep's runs (``folder`` module docstring): the scenario as named, the
     scenario it loaded as (``base``) and the spec fields that change the runs."""
@@ -261,6 +274,8 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
                         raise
                     if isinstance(value, bool) or not isinstance(value, int | float):
                         raise SweepError(f"--jitter {key}: not a number ({value!r})")
+                    if isinstance(value, int):
+                        _check_real(seeded, key, value)
                     drawn.append((key, float(value) * (1.0 + rel * float(u))))
                 overrides += [f"{key}={value!r}" for key, value in drawn]
             try:
