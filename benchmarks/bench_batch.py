@@ -155,6 +155,70 @@ def physics_glue(n: int, ticks: int, whole_data: bool) -> float:
     return (wall - inside[0]) / (n * ticks) * 1e6
 
 
+def physics_inside(n: int, ticks: int) -> tuple[float, float, float]:
+    """``Batch.step``'s own time per walker-tick [us] for ``n`` paper-cooperative walkers:
+    inside the batched loop; replaying the loop's inputs (brake controls, handle wrench, locks)
+    on fresh walkers with nothing between the steps (the same physics: the final states are
+    checked equal to the bit); and at rest (:func:`bare_batch`). Loop less replay is what the
+    loop's own work between the steps costs the physics (its caches); replay less rest, what
+    the walk's motion and contacts cost it."""
+    from friwalk_mj.assembly import make_loop
+    from friwalk_mj.batch import physics as batch_physics
+    from friwalk_mj.batch.loop import run_loops
+
+    calls: list[tuple[list[int], int, dict[str, Any]]] = []
+    groups: list[Any] = []
+    inside = [0.0]
+    made = batch_physics._Group.__init__
+
+    def capturing(self: Any, *args: Any, **kwargs: Any) -> None:
+        made(self, *args, **kwargs)
+        groups.append(self)
+        step = self.batch.step
+
+        def timed(rows: list[int], nstep: int, _step: Any = step, group: Any = self) -> None:
+            inputs = {name: values[rows].copy() for name, values in group.inputs}
+            calls.append((list(rows), nstep, inputs))
+            start = time.perf_counter()
+            _step(rows, nstep=nstep)
+            inside[0] += time.perf_counter() - start
+
+        self.batch.step = timed
+
+    batch_physics._Group.__init__ = capturing  # type: ignore[method-assign]
+    try:
+        with gc_paused():
+            run_loops([make_loop(s) for s in _scenarios(n, ticks)], keep_series=False)
+    finally:
+        batch_physics._Group.__init__ = made  # type: ignore[method-assign]
+    if len(groups) != 1:
+        raise RuntimeError("the physics benchmark needs walkers of one layout")
+    walker_ticks = sum(len(rows) for rows, _, _ in calls)
+    fresh = [make_loop(s) for s in _scenarios(n, ticks)]
+    for loop in fresh:
+        loop.plant.reset(loop.initial_pose)
+    replay = batch_physics.BatchPhysics([loop.plant for loop in fresh]).groups[0]  # type: ignore[misc]
+    binds = dict(replay.inputs)
+    spent = 0.0
+    with gc_paused():
+        for rows, nstep, inputs in calls:
+            for name, values in inputs.items():
+                binds[name][rows] = values
+            replay.batch.set_models(replay.models)
+            start = time.perf_counter()
+            replay.batch.step(rows, nstep=nstep)
+            spent += time.perf_counter() - start
+    for name in ("qpos", "qvel"):
+        if not (replay.state[name] == groups[0].state[name]).all():
+            raise RuntimeError(f"the replay did not give the loop's {name}: not the same physics")
+    rest_wall, _ = bare_batch(n, ticks, 1)
+    return (
+        inside[0] / walker_ticks * 1e6,
+        spent / walker_ticks * 1e6,
+        rest_wall / (n * ticks) * 1e6,
+    )
+
+
 PAPER_SIZES = (8, 32, 128)
 
 
@@ -456,6 +520,11 @@ def run(quick: bool = False) -> list[Result]:
     results.append(
         report("batch.glue_us", glue_bound, "us", f"whole MjData back: {glue_whole:.1f} us")
     )
+    in_loop, replayed, at_rest = physics_inside(32, 50 if quick else 200)
+    print(f"Batch.step per walker-tick at N = 32: in the loop {in_loop:.1f} us, replaying its "
+          f"inputs {replayed:.1f} us, at rest {at_rest:.1f} us", flush=True)  # fmt: skip
+    note = f"replaying the loop's inputs {replayed:.1f} us, at rest {at_rest:.1f} us"
+    results.append(report("batch.physics_in_loop_us.n32", in_loop, "us", note))
     for n in PAPER_SIZES:
         alone, batched = paper_controller(n, max(20, (400 if quick else 6400) // n))
         print(f"paper controller per walker-tick at N = {n}: step {alone:.1f} us, step_batch "
