@@ -10,8 +10,8 @@ The brake guidance tracks only u_n; a cooperative person pushes with the same la
 Decisions where the method is open (docs/method.md, section 4; tested in
 ``tests/test_following.py``):
 - s' is not clipped: the Lyapunov proof holds everywhere, and the virtual target follows a walker
-  that backs up. The initial s is chosen by the caller (the scenarios use the projection of the
-  start pose).
+  that backs up. The initial s is chosen by the caller (the scenarios use where a walk from the
+  start pose begins, ``Path.project_start``).
 - theta~ - delta is not wrapped: theta~ is wrapped into (-pi, pi] and |delta| < k_delta <= pi, so
   the difference stays in (-2 pi, 2 pi) and the law is smooth except where theta~ itself wraps
   (walker pointing exactly backwards along the path).

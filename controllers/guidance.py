@@ -296,8 +296,8 @@ def guidance_step(
 class PaperController:
     """The paper's guidance (eq. 7, ROCB, OCB with best effort) as a controller (``paper``).
 
-    ``context.params`` is its :class:`GuidanceParams`. The virtual target starts at the
-    projection of the first observed pose. The thrust it works against is everything but the
+    ``context.params`` is its :class:`GuidanceParams`. The virtual target starts where a
+    walk from the first observed pose begins (``Path.project_start``). The thrust it works against is everything but the
     brakes and the rolling resistance, the person's torques plus gravity's on a slope
     (``Observation.tau_h + tau_g``; docs/method.md, section 7). While the observation says the
     wheels slip, both brakes are released (levels 0, no hold) after the tick is computed as

@@ -603,8 +603,11 @@ class Path:
             else:  # |P - q|^2 = rho^2 + R^2 - 2 R rho cos(psi), psi = c2 + k u - angle of q
                 rho = math.hypot(x - a, y - b)
                 bound = (rho * rho + c1 * c1 - reach2) / (2.0 * c1 * rho) if rho else -math.inf
-                if bound <= -1.0:
-                    continue  # the whole circle is within reach
+                # The whole circle within reach; -1 itself (P(0) the circle's farthest point
+                # from q) rounds to either side, and a sliver beyond reach by less than 1e-9 of
+                # the reach does not end the stretch.
+                if bound <= -1.0 + 1e-9:
+                    continue
                 half = math.acos(min(1.0, bound))  # inside while |wrap(psi)| <= half
                 psi = wrap_angle(c2 - math.atan2(y - b, x - a))
                 toward = psi if k > 0.0 else -psi  # psi moves with the sign of k

@@ -16,7 +16,7 @@ import numpy as np
 
 from friwalk_mj.controllers.brakes import BrakeModel
 from friwalk_mj.controllers.estimation import encoder_speed_resolution, make_estimator
-from friwalk_mj.controllers.interface import Controller, ControllerContext
+from friwalk_mj.controllers.interface import Controller, ControllerContext, ControllerError
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.loop import BlockSink, ClosedLoop, RunResult
@@ -140,9 +140,9 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
         ScenarioError: what :func:`check_scenario` refuses; a walker that cannot be built (its
             model does not compile with the scenario's payload, floor and slope, or its centre
             of mass is outside its wheels), naming the ``walker.*`` keys set; a controller whose
-            factory refuses its context or raises, naming the controller.
+            factory refuses its context or raises, or whose class declares a ``batch_from`` that
+            is neither None nor an integer, naming the controller.
         InvalidParameter: the estimator or the person refuses its parameters.
-        ControllerError: a part's ``batch_from`` is neither None nor an integer.
     """
     check_scenario(scenario)
     try:
@@ -170,7 +170,10 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
     )
     controller = _make_controller(scenario, context)
     estimator = make_estimator(scenario.estimator, nominal, dt, sensors.estimator_params(), brake)
-    onboard = Onboard(context, estimator, scenario.monitor, controller)
+    try:
+        onboard = Onboard(context, estimator, scenario.monitor, controller)
+    except ControllerError as error:  # the controller class's own declaration (batch_from)
+        raise ScenarioError(f"controller {scenario.controller!r}: {error}") from error
     # The person feels the real walker (payload included), which the plant reports.
     person = Person(
         scenario.person,

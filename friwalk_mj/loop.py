@@ -390,7 +390,11 @@ class LoopRun:
             p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, self._length)
             if p_end < 0.0:
                 self._short_of_end = True
-            elif self._short_of_end and abs(l_end) <= loop.goal_tolerance:
+            elif (
+                self._short_of_end
+                and abs(l_end) <= loop.goal_tolerance
+                and s_metric >= self._length - loop.goal_tolerance  # walked, not drifted back
+            ):
                 self.completion_time = truth.t
                 self.done = True
                 return

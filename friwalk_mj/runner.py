@@ -12,13 +12,12 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from friwalk_mj.assembly import make_loop
-from friwalk_mj.controllers.interface import ControllerError
 from friwalk_mj.controllers.path import Path as GuidePath
 from friwalk_mj.files import write_json
-from friwalk_mj.loop import BlockSink, ClosedLoop, RunAborted, RunResult
+from friwalk_mj.loop import BlockSink, RunAborted, RunResult
 from friwalk_mj.records import SERIES_KEYS
 from friwalk_mj.run_folder import NOT_FINISHED, prepare
-from friwalk_mj.scenarios.scenario import Scenario, ScenarioError, to_dict
+from friwalk_mj.scenarios.scenario import Scenario, to_dict
 from friwalk_mj.versions import package_versions
 
 if TYPE_CHECKING:
@@ -86,7 +85,7 @@ def run(
                 "recording.rrd where there is a display (`rerun FILE`), or see the README's "
                 "'Viewing without a display'"
             )
-    loop = _set_up(scenario)
+    loop = make_loop(scenario)
     files = RunFiles(
         scenario, out_dir, record=record, spawn=spawn, origin=origin, overwrite=overwrite,
         progress=progress,
@@ -118,15 +117,6 @@ def _scenario(
         f"TOML scenario file, scenario.json or run folder as a str or path; got "
         f"{type(given).__name__} {given!r}"
     )
-
-
-def _set_up(scenario: Scenario) -> ClosedLoop:
-    """The run's closed loop (``assembly.make_loop``), with a controller class's own mistake in
-    its declaration (``batch_from``) refused as a scenario error like its factory's."""
-    try:
-        return make_loop(scenario)
-    except ControllerError as error:
-        raise ScenarioError(f"controller {scenario.controller!r}: {error}") from error
 
 
 class ClosingSink(BlockSink, Protocol):

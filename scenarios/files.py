@@ -95,9 +95,7 @@ def _pose_at_start(path_data: Any) -> list[float]:
     """(x, y, heading) at the start of the path a file gives: the default initial pose."""
     if not isinstance(path_data, dict):
         raise ScenarioError(f"path wants a table of its fields, got {path_data!r}")
-    path = build(PathSpec, path_data, "path").build()
-    x, y = path.start
-    return [x, y, path.heading(0.0)]
+    return list(build(PathSpec, path_data, "path").start_pose())
 
 
 def read_toml(path: str | os.PathLike[str]) -> Scenario:

@@ -25,7 +25,7 @@ import typing
 from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 
-from friwalk_mj.scenarios.scenario import PathSpec, Scenario, ScenarioError
+from friwalk_mj.scenarios.scenario import Scenario, ScenarioError
 
 __all__ = ["build", "parse_assignment", "with_overrides", "with_values"]
 
@@ -203,13 +203,6 @@ def build(cls: type, data: Mapping[str, Any], where: str = "", depth: int = 0) -
         raise ScenarioError(f"{where}: {error}" if where else str(error)) from None
 
 
-def _start_pose(path: PathSpec) -> tuple[float, float, float]:
-    """(x [m], y [m], heading [rad]) at the start of ``path``."""
-    built = path.build()
-    x, y = built.start
-    return (x, y, built.heading(0.0))
-
-
 def _start_on_new_path(before: Scenario, after: Scenario, path_keys: Iterable[str]) -> Scenario:
     """``after`` with its initial pose at its path's start, at the start heading, when the
     change from ``before`` named the path keys ``path_keys`` (and not ``initial_pose``) and gave
@@ -218,8 +211,8 @@ def _start_on_new_path(before: Scenario, after: Scenario, path_keys: Iterable[st
     keys = set(path_keys)
     if not keys:
         return after
-    start = _start_pose(after.path)
-    if keys & _NEW_PATH_KEYS or start != _start_pose(before.path):
+    start = after.path.start_pose()
+    if keys & _NEW_PATH_KEYS or start != before.path.start_pose():
         return dataclasses.replace(after, initial_pose=start)
     return after
 

@@ -170,6 +170,12 @@ class PathSpec:
             )
         return Path.from_waypoints(self.waypoints, self.corner_radius)
 
+    def start_pose(self) -> tuple[float, float, float]:
+        """(x [m], y [m], heading [rad]) at the path's start: where a walker starts on it."""
+        path = self.build()
+        x, y = path.start
+        return (x, y, path.heading(0.0))
+
     def replace(self, **changes: Any) -> PathSpec:
         """A copy with ``changes``; giving waypoints clears pieces and giving pieces clears
         waypoints, so a path can be switched from one form to the other in one step."""

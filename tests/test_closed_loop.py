@@ -218,3 +218,24 @@ def test_a_loop_started_just_behind_its_start_is_walked_all_round() -> None:
     # 12.9 m at the person's 0.6 m/s: about 21 s, not the 1 s of a walk that began at the end.
     assert result.metrics["completion_time_s"] > 15.0
     assert result.series["s"][0] == 0.0 and result.series["s"][-1] > 12.0
+
+
+def test_a_walker_pulled_back_across_the_end_line_has_not_completed() -> None:
+    """On the short U-turn the end's normal line (x = 0.3 m) crosses the first leg within the
+    goal tolerance of the end point: a walker pulled backwards over it from x = 0.5 m, at
+    s = 0.3 of 1.84 m, has walked nothing (it "completed" at 0.8 s before)."""
+    u_turn = (PathPiece(0.6), PathPiece(0.3 * math.pi, radius=0.3), PathPiece(0.3))
+    base = scenarios.get("paper-cooperative")
+    pulling = dataclasses.replace(base.person, kind="steady", steady_force=-5.0)
+    scenario = dataclasses.replace(
+        base,
+        plant="unicycle",
+        controller="none",
+        path=PathSpec(pieces=u_turn),
+        initial_pose=(0.5, 0.0, 0.0),
+        person=pulling,
+        duration=3.0,
+    )
+    result = simulate(scenario)
+    assert result.series["x"][-1] < 0.0  # it went back over the line
+    assert not result.metrics["completed"]

@@ -166,9 +166,10 @@ def test_diagnostics_are_recorded_and_a_new_name_later_is_refused(tmp_path: Path
 
 
 def test_the_example_controller_refuses_a_misspelt_parameter() -> None:
-    with pytest.raises(Exception, match=r"takes controller_params.gain only, got \['gian'\]"):
+    with pytest.raises(ScenarioError, match=r"takes controller_params.gain only, got \['gian'\]"):
         simulate(scenarios.with_overrides(_short(EXAMPLE), ["controller_params.gian=2"]))
-    assert simulate(scenarios.with_overrides(_short(EXAMPLE), ["controller_params.gain=2"]))
+    spelt = simulate(scenarios.with_overrides(_short(EXAMPLE), ["controller_params.gain=2"]))
+    assert spelt.metrics["sim_time_s"] == pytest.approx(3.0, abs=0.011)
 
 
 def test_the_safety_monitor_stays_between_any_controller_and_the_brakes() -> None:

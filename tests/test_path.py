@@ -613,6 +613,12 @@ def test_a_walk_starts_at_the_start_of_a_loop_not_at_its_end() -> None:
     assert loop.project_start(-0.3, 0.0) == 0.0  # just behind the start: the walk is ahead
     assert loop.project_start(0.3, 0.0) == pytest.approx(2.0 * math.atan(0.3 / 2.0))
     assert loop.project_start(0.0, 0.0) == 0.0
+    # On the line through P(0) and the centre, P(0) is the circle's farthest point: all of it
+    # is within reach (rounding once put the start at s = 0).
+    for y in (3.0, 5.0, 7.3, 10.0):
+        assert loop.project_start(0.0, y) == pytest.approx(loop.length / 2), y
+        half = Path.from_pieces((0.0, 0.0), 0.0, [(2.0 * math.pi, 0.5), (3.0, 0.0)])
+        assert half.project_start(0.0, y) == pytest.approx(2.0 * math.pi), y
     straight = Path.from_pieces((0.0, 0.0), 0.0, [(10.0, 0.0)])
     assert straight.project_start(5.0, 3.0) == pytest.approx(5.0)  # beside the middle
     assert straight.project_start(-2.0, 1.0) == 0.0

@@ -65,7 +65,7 @@ def test_a_holding_limit_beyond_the_search_is_a_lower_bound() -> None:
     beyond = _limit_lost_from(5.0)  # every push held, up to 1.2 * 63/64
     assert beyond["largest_push_held_Nm"] == pytest.approx(1.2 * 63 / 64, abs=1e-12)
     assert beyond["first_push_lost_Nm"] is None
-    assert _largest_held(beyond) == ">= 1.181 (none lost up to 1.20)"
+    assert _largest_held(beyond) == ">= 1.181 (none lost; the search's upper end 1.20)"
 
 
 def test_reproduce_validates_overrides_first(tmp_path: Path, capsys) -> None:

@@ -153,3 +153,63 @@ def test_jitter_of_an_integer_field_is_refused_up_front() -> None:
         expand(spec)
     real = SweepSpec("paper-cooperative", overrides=SHORT, jitter=(("guidance.T_d", 0.5),))
     assert len(expand(real)) == 1
+
+
+SETUP_PLUGIN = """
+import pathlib
+
+
+class Odd:
+    batch_from = "64"  # a declaration the engine refuses
+
+    def step(self, obs):
+        return (0.0, 0.0)
+
+
+def odd(ctx):
+    return Odd()
+
+
+def flaky(ctx):
+    if pathlib.Path(__file__).with_name("broken").exists():
+        raise RuntimeError("the factory broke")
+    return Odd.__new__(type("Fine", (), {"step": lambda self, obs: (0.0, 0.0)}))
+"""
+
+
+def test_a_run_that_cannot_be_set_up_fails_alike_in_any_batch_and_alone_in_its_folder(
+    tmp_path: Path,
+) -> None:
+    """Its error and its folder (metrics.json only) are the same with and without batching,
+    and an earlier unfinished attempt's files do not stay beside the error."""
+    plugin = tmp_path / "setup.py"
+    plugin.write_text(SETUP_PLUGIN)
+    spec = SweepSpec(
+        "paper-cooperative",
+        grid=(("controller", ("paper", f"{plugin}:odd", f"{plugin}:flaky")),),
+        overrides=SHORT,
+    )
+    seen = {}
+    for batch in (1, 4):
+        out = tmp_path / f"b{batch}"
+        run_sweep(spec, out, workers=1, batch=batch, progress=False)
+        rows = {row["controller"].rpartition(":")[2]: row for row in _rows(out)}
+        folders = {
+            key: sorted(p.name for p in (out / "runs" / row["run"]).iterdir())
+            for key, row in rows.items()
+        }
+        assert rows["odd"]["status"] == "failed" and folders["odd"] == ["metrics.json"]
+        assert rows["odd"]["error"].startswith("ScenarioError: controller ")
+        assert "Odd.batch_from" in rows["odd"]["error"]
+        assert rows["flaky"]["status"] == "finished" and "scenario.json" in folders["flaky"]
+        seen[batch] = (rows["odd"]["error"], folders)
+        # The flaky run left unfinished, then its factory breaks: its rerun fails at set-up.
+        flaky = out / "runs" / rows["flaky"]["run"] / "metrics.json"
+        flaky.write_text(json.dumps({"status": "interrupted"}))
+        (tmp_path / "broken").touch()
+        again = run_sweep(spec, out, workers=1, batch=batch, progress=False)
+        (tmp_path / "broken").unlink()
+        assert (again.ran, again.failed) == (1, 2)  # the flaky run, and odd's from before
+        assert sorted(p.name for p in flaky.parent.iterdir()) == ["metrics.json"]
+        assert "the factory broke" in json.loads(flaky.read_text())["error"]
+    assert seen[1] == seen[4]

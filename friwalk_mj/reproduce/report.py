@@ -17,7 +17,7 @@ def _largest_held(row: Mapping[str, Any]) -> str:
     lost (the search's upper end was held)."""
     held = f"{row['largest_push_held_Nm']:.3f}"
     if row["first_push_lost_Nm"] is None:
-        return f">= {held} (none lost up to {row['search_upper_end_Nm']:.2f})"
+        return f">= {held} (none lost; the search's upper end {row['search_upper_end_Nm']:.2f})"
     return held
 
 

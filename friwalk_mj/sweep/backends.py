@@ -35,6 +35,7 @@ import contextlib
 import ctypes
 import multiprocessing
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -151,11 +152,10 @@ def execute(run: RunSpec, runs_dir: str, record: bool) -> dict[str, Any]:
     from friwalk_mj.loop import RunAborted
     from friwalk_mj.runner import run as run_scenario
 
-    run_dir = Path(runs_dir) / run.id
+    run_dir = _cleared(Path(runs_dir) / run.id)
     metrics_path = run_dir / "metrics.json"
     try:
         scenario = resolve(run)
-        # The sweep owns its run folders: one that holds an unfinished run is run again.
         run_scenario(scenario, run_dir, record=record, keep_series=False, overwrite=True)
     except RunAborted as aborted:
         # The runner wrote metrics.json with status, error and the partial metrics.
@@ -169,6 +169,15 @@ def execute(run: RunSpec, runs_dir: str, record: bool) -> dict[str, Any]:
     if written is None:
         return {"status": "failed", "error": f"no readable metrics.json in {run_dir}"}
     return written
+
+
+def _cleared(run_dir: Path) -> Path:
+    """``run_dir`` without what an earlier, unfinished attempt left in it (the sweep owns its
+    run folders and runs only unfinished runs), so that a run that fails before its first
+    tick leaves its error alone, not beside an earlier attempt's files."""
+    if run_dir.is_dir():
+        shutil.rmtree(run_dir)
+    return run_dir
 
 
 def _error_text(error: BaseException) -> str:
@@ -249,12 +258,13 @@ def execute_batch(runs: Sequence[RunSpec], runs_dir: str, record: bool) -> list[
                     files.close()
 
     for k, run in enumerate(runs):
-        run_dir = Path(runs_dir) / run.id
+        run_dir = _cleared(Path(runs_dir) / run.id)
         files = None
         try:
             scenario = resolve(run)
+            loop = make_loop(scenario)  # set up before any file, as friwalk_mj.runner.run does
             files = RunFiles(scenario, run_dir, record=record, overwrite=True)
-            started.append((k, files, make_loop(scenario)))
+            started.append((k, files, loop))
         except BaseException as error:
             if files is not None:
                 with contextlib.suppress(Exception):
@@ -302,6 +312,9 @@ def execute_batch(runs: Sequence[RunSpec], runs_dir: str, record: bool) -> list[
         or (payloads[k].get("status") == "interrupted" and not stopped_by_signal())
     ]
     for k in stopped:
+        if stopped_by_signal():  # a Ctrl-C during these: the runs left wait for a resume
+            payloads[k] = {"status": "interrupted", "error": "stopped before it ran again"}
+            continue
         payloads[k] = execute(runs[k], runs_dir, record)
     return [payloads[k] for k in range(len(runs))]
 
