@@ -42,6 +42,7 @@ import os
 import re
 import shutil
 import sys
+import tempfile
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -142,6 +143,46 @@ def _estimate_series(key: str) -> _Series:
 
 def _entity_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_\-]", "_", name) or "_"
+
+
+class RecordingError(ValueError):
+    """A file that cannot be read as a recording (missing, not RRD, or cut beyond repair)."""
+
+
+# Rerun names the first message a cut file lacks: "Message payload (start N, length L) exceeds
+# file size". Its header (8 bytes of kind, 8 of length) ends at N.
+_CUT_MESSAGE = re.compile(r"Message payload \(start (\d+), length \d+\) exceeds file size")
+_MESSAGE_HEADER_BYTES = 16
+
+
+def _chunks(path: Path) -> list[Any]:
+    """The recording's chunks. A file without its footer (a killed run) is scanned whole; one
+    cut inside a message (killed while writing it) is read up to the message before the cut.
+
+    Raises:
+        RecordingError: ``path`` is missing, or not a recording that can be read.
+    """
+    from rerun.chunk import RrdReader
+
+    if not path.is_file():
+        raise RecordingError(f"{path}: no such recording file")
+    with warnings.catch_warnings():
+        # Expected for a killed run's file: Rerun then scans the whole file, which is all we do.
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        try:
+            return list(RrdReader(path).stream().to_chunks())
+        except (RuntimeError, ValueError) as error:
+            cut = _CUT_MESSAGE.search(str(error))
+            if cut is None:
+                raise RecordingError(f"{path} cannot be read as a recording: {error}") from None
+        whole = path.read_bytes()[: int(cut.group(1)) - _MESSAGE_HEADER_BYTES]
+        with tempfile.TemporaryDirectory(prefix="friwalk-rrd-") as folder:
+            copy = Path(folder) / path.name
+            copy.write_bytes(whole)
+            try:
+                return list(RrdReader(copy).stream().to_chunks())
+            except (RuntimeError, ValueError) as error:
+                raise RecordingError(f"{path} cannot be read as a recording: {error}") from None
 
 
 class ViewerUnavailable(InvalidParameter):
@@ -893,20 +934,18 @@ def read_recording(path: str | Path, prefix: str = "") -> dict[str, np.ndarray]:
     controller's diagnostics ``ctrl_*``), in time order; the names and units are those of
     ``timeseries.parquet`` (docs/columns.md). The pose is recorded at the 3D view's rate only
     and is not returned. A recording without its footer (a run that was killed) is read up to
-    its last complete block. Rows of a column that the recording lacks for some ticks are not
+    its last complete block, and one cut inside a block up to the block before. Rows of a column that the recording lacks for some ticks are not
     filled: every returned column has the length of its own ticks, and ``t`` is that of the
     brake levels. ``prefix``: the walker of that label in a recording of several
     (:func:`record_runs`).
+
+    Raises:
+        RecordingError: ``path`` is missing, or not a recording that can be read.
     """
     import pyarrow as pa
-    from rerun.chunk import RrdReader
 
     parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-    with warnings.catch_warnings():
-        # Expected for a killed run's file: Rerun then scans the whole file, which is all we do.
-        warnings.filterwarnings("ignore", message="RRD file has no footer")
-        chunks = RrdReader(Path(path)).stream().to_chunks()
-    for chunk in chunks:
+    for chunk in _chunks(Path(path)):
         if chunk.is_static:
             continue
         entity = chunk.entity_path.lstrip("/")

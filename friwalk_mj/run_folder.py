@@ -96,7 +96,8 @@ class RunData(NamedTuple):
         scenario: the scenario the run ran (seed included): ``friwalk_mj.run`` of it runs the
             same run again.
         series: one array per column (docs/columns.md), one entry per control tick; from
-            timeseries.parquet, else from recording.rrd (fewer columns: no pose), else empty.
+            timeseries.parquet, else from recording.rrd (fewer columns: no pose), else empty
+            (neither file there, or neither readable).
         series_source: the file the series come from (None when there is none).
     """
 
@@ -117,7 +118,8 @@ def load_run(folder: str | os.PathLike[str]) -> RunData:
 
     path = Path(folder)
     if not path.is_dir():
-        raise RunFolderError(f"{path} is not a run folder (no such folder)")
+        what = "a file, not a folder" if path.exists() else "no such folder"
+        raise RunFolderError(f"{path} is not a run folder ({what})")
     if not (path / "scenario.json").is_file():
         raise RunFolderError(f"{path} is not a run folder: it has no scenario.json")
     scenario = read_run(path)
@@ -133,7 +135,10 @@ def load_run(folder: str | os.PathLike[str]) -> RunData:
         except OSError:  # a killed run's Parquet has no footer: fall back to the recording
             series = {}
     if not series and rrd.is_file():
-        from friwalk_mj.recording import read_recording
+        from friwalk_mj.recording import RecordingError, read_recording
 
-        series, source = read_recording(rrd), rrd
+        try:
+            series, source = read_recording(rrd), rrd
+        except RecordingError:  # the metrics and the scenario are still the run's
+            series = {}
     return RunData(path, metrics, scenario, series, source)

@@ -341,3 +341,10 @@ def test_observation_names_are_documented() -> None:
     text = (REPO / "docs" / "gym.md").read_text()
     for name in NAMES:
         assert f"`{name}`" in text, name
+
+
+def test_a_string_where_a_sequence_belongs_is_refused_not_split_into_letters() -> None:
+    with pytest.raises(InvalidParameter, match="got the string 'plant=unicycle'"):
+        BrakeGuidanceEnv(overrides="plant=unicycle")  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameter, match=r"got the string 'cooperative': give \('coop"):
+        EpisodeFamily(kinds="cooperative")  # type: ignore[arg-type]

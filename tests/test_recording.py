@@ -15,7 +15,7 @@ import pytest
 from rerun.chunk import RrdReader
 from rerun.error_utils import RerunWarning
 
-from friwalk_mj.recording import REQUIRED_KEYS, Recorder
+from friwalk_mj.recording import REQUIRED_KEYS, Recorder, RecordingError, read_recording
 
 RERUN = Path(sys.executable).with_name("rerun")
 DT = 0.01  # [s] control period of the synthetic runs
@@ -199,6 +199,35 @@ def test_partial_run_is_readable(tmp_path: Path, model: mujoco.MjModel) -> None:
     np.testing.assert_array_equal(level[:300], first["level_left"])
     with pytest.raises(RuntimeError, match="closed"):
         rec.log_block(first)
+
+
+def test_a_recording_cut_inside_a_block_is_read_up_to_the_block_before(
+    tmp_path: Path, model: mujoco.MjModel
+) -> None:
+    """A run killed while a block was written leaves a file cut inside a message: it reads
+    back up to the message before (Rerun alone refused the whole file)."""
+    out = tmp_path / "run.rrd"
+    series = synthetic_series(1000)
+    rec = recorder(out, model=model, chunk_ticks=200)
+    for block in blocks(series, 200):
+        rec.log_block(block)
+    rec.close()
+    whole = read_recording(out)
+    data = out.read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(data[: len(data) // 2 + 7])
+    with pytest.raises(RuntimeError, match="exceeds file size"), pytest.warns(RerunWarning):
+        RrdReader(cut).stream()
+    part = read_recording(cut)
+    n = len(part["t"])
+    assert 0 < n < len(whole["t"])
+    for column, values in part.items():
+        np.testing.assert_array_equal(values, whole[column][: len(values)], err_msg=column)
+    (tmp_path / "not.rrd").write_text("not a recording")
+    with pytest.raises(RecordingError, match=r"not\.rrd cannot be read as a recording"):
+        read_recording(tmp_path / "not.rrd")
+    with pytest.raises(RecordingError, match="no such recording file"):
+        read_recording(tmp_path / "missing.rrd")
 
 
 def test_nan_diagnostics_and_poses_do_not_crash(tmp_path: Path, model: mujoco.MjModel) -> None:

@@ -78,6 +78,10 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         recording_dir: str | os.PathLike[str] | None = None,
     ) -> None:
+        if isinstance(overrides, str):  # its letters would be taken for overrides
+            raise InvalidParameter(
+                f"overrides must be a sequence of KEY=VALUE strings, got the string {overrides!r}"
+            )
         base = scenario if isinstance(scenario, Scenario) else scenarios.load(scenario)
         base = scenarios.with_overrides(base, list(overrides))
         check_scenario(base)

@@ -71,6 +71,11 @@ class EpisodeFamily:
         in_range("episodes", "start_offset", self.start_offset, 0.0, 5.0, "m")
         in_range("episodes", "start_heading", self.start_heading, 0.0, math.pi, "rad")
         _range("speed", self.speed, 0.1, 2.0)
+        if isinstance(self.kinds, str):  # its letters would be taken for kinds
+            raise InvalidParameter(
+                f"episodes.kinds must be a sequence of person kinds, got the string "
+                f"{self.kinds!r}: give ({self.kinds!r},)"
+            )
         unknown = [k for k in self.kinds if k not in PERSON_KINDS]
         if unknown:
             raise InvalidParameter(

@@ -104,10 +104,6 @@ class BrakeGuidanceVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                     f"{name} is not offered by the vector entry point, got {value!r}: use "
                     f'make_vec(..., vectorization_mode="sync") to render or record'
                 )
-        if isinstance(overrides, str):
-            raise InvalidParameter(
-                f"overrides must be a sequence of KEY=VALUE strings, got the string {overrides!r}"
-            )
         first = BrakeGuidanceEnv(
             scenario, overrides=overrides, episodes=episodes, reward=reward, tunnel=tunnel
         )
