@@ -16,7 +16,12 @@ import numpy as np
 
 from friwalk_mj.controllers.brakes import BrakeModel
 from friwalk_mj.controllers.estimation import encoder_speed_resolution, make_estimator
-from friwalk_mj.controllers.interface import Controller, ControllerContext, ControllerError
+from friwalk_mj.controllers.interface import (
+    Controller,
+    ControllerContext,
+    ControllerError,
+    batch_from,
+)
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.loop import BlockSink, ClosedLoop, RunResult
@@ -98,11 +103,12 @@ def _walker_keys(walker: WalkerSpec) -> str:
 
 def _make_controller(scenario: Scenario, context: ControllerContext) -> Controller:
     """The scenario's controller from its factory; ScenarioError naming the controller when the
-    factory refuses ``context`` or raises (its exception is the ``__cause__``)."""
+    factory refuses ``context`` or raises (its exception is the ``__cause__``), or when the
+    controller's class declares a ``batch_from`` that is neither None nor an integer."""
     name = scenario.controller
     factory = resolve(name)
     try:
-        return factory(context)
+        controller = factory(context)
     except InvalidParameter as error:
         raise ScenarioError(f"controller {name!r}: {error}") from error
     except Exception as error:
@@ -113,6 +119,11 @@ def _make_controller(scenario: Scenario, context: ControllerContext) -> Controll
             f"controller {name!r}: its factory raised {type(error).__name__}: {error} (a bug in "
             f"the factory, or a value{given} that it does not accept)"
         ) from error
+    try:
+        batch_from(controller)  # its class's own declaration, checked before anything runs
+    except ControllerError as error:
+        raise ScenarioError(f"controller {name!r}: {error}") from error
+    return controller
 
 
 def run_generators(
@@ -143,6 +154,8 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
             factory refuses its context or raises, or whose class declares a ``batch_from`` that
             is neither None nor an integer, naming the controller.
         InvalidParameter: the estimator or the person refuses its parameters.
+        ControllerError: the estimator's, the monitor's, the person's or the sensors' class
+            declares a ``batch_from`` that is neither None nor an integer.
     """
     check_scenario(scenario)
     try:
@@ -170,10 +183,7 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
     )
     controller = _make_controller(scenario, context)
     estimator = make_estimator(scenario.estimator, nominal, dt, sensors.estimator_params(), brake)
-    try:
-        onboard = Onboard(context, estimator, scenario.monitor, controller)
-    except ControllerError as error:  # the controller class's own declaration (batch_from)
-        raise ScenarioError(f"controller {scenario.controller!r}: {error}") from error
+    onboard = Onboard(context, estimator, scenario.monitor, controller)
     # The person feels the real walker (payload included), which the plant reports.
     person = Person(
         scenario.person,

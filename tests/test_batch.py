@@ -14,7 +14,7 @@ from friwalk_mj import scenarios
 from friwalk_mj.assembly import make_loop, simulate
 from friwalk_mj.batch.loop import run_loops
 from friwalk_mj.loop import RunAborted, RunResult
-from friwalk_mj.scenarios.scenario import Scenario
+from friwalk_mj.scenarios.scenario import Scenario, ScenarioError
 
 WALL_CLOCK = ("wall_time_s", "realtime_factor")
 RTOL = ATOL = 1e-9
@@ -443,7 +443,8 @@ def test_a_bad_batch_from_fails_the_run_at_its_start(
     monkeypatch: pytest.MonkeyPatch, owner: str
 ) -> None:
     """The paper controller's, the coupled estimator's, the person's, the sensors' and the
-    monitor's classes: a bad batch_from fails the assembly with the class named, not a batched tick."""
+    monitor's classes: a bad batch_from fails the assembly with the class named, not a batched tick
+    (the controller's as a scenario error naming the controller too, as its factory's errors)."""
     from friwalk_mj.controllers.estimation.coupled import CoupledEstimator
     from friwalk_mj.controllers.guidance import PaperController
     from friwalk_mj.controllers.interface import ControllerError
@@ -459,9 +460,10 @@ def test_a_bad_batch_from_fails_the_run_at_its_start(
         "monitor": Monitor,
     }
     cls = cls[owner]
+    error = ScenarioError if owner == "controller" else ControllerError
     for bad in (0, 2.5, True, "64"):
         monkeypatch.setattr(cls, "batch_from", bad)
-        with pytest.raises(ControllerError, match=f"{cls.__name__}.batch_from must be None or"):
+        with pytest.raises(error, match=f"{cls.__name__}.batch_from must be None or"):
             make_loop(scenarios.get("paper-cooperative"))
     monkeypatch.setattr(cls, "batch_from", np.int64(2))  # any integer type
     make_loop(scenarios.get("paper-cooperative"))

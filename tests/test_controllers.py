@@ -7,7 +7,6 @@ import dataclasses
 import json
 import math
 import pickle
-import sys
 import textwrap
 from pathlib import Path
 
@@ -79,8 +78,8 @@ def test_a_user_controller_from_a_file_gets_its_context_and_observations(tmp_pat
     s = result.series
     np.testing.assert_allclose(s["level_left"][(s["t"] < 1.0)], 0.2)
     np.testing.assert_allclose(s["level_right"][(s["t"] >= 1.0)], 0.3)
-    module = sys.modules[next(n for n in sys.modules if n.startswith("friwalk_controller_"))]
-    seen = module.SEEN
+    module = resolve(f"{spec}:make").__globals__  # the loaded file's namespace
+    seen = module["SEEN"]
     assert len(seen) == len(s["t"]) and isinstance(seen[0], Observation)
     # Observations are the walker's knowledge: localisation (noise-free here) and estimates.
     assert seen[0].x == pytest.approx(s["x"][0]) and seen[0].l == pytest.approx(s["l"][0])
