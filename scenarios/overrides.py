@@ -25,7 +25,7 @@ import typing
 from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 
-from friwalk_mj.scenarios.scenario import Scenario, ScenarioError
+from friwalk_mj.scenarios.scenario import PathSpec, Scenario, ScenarioError
 
 __all__ = ["build", "parse_assignment", "with_overrides", "with_values"]
 
@@ -278,7 +278,9 @@ def _replace_path(obj: Any, parts: list[str], text: str, full_key: str) -> Any:
 
 
 def with_overrides(scenario: Scenario, overrides: Mapping[str, str] | Iterable[str]) -> Scenario:
-    """Apply dotted ``KEY=VALUE`` overrides (text, converted by field type), in order.
+    """Apply dotted ``KEY=VALUE`` overrides (text, converted by field type), in order; the
+    path's keys (``path.*``) all at once, as a scenario file's ``[path]`` table gives them, so
+    ``path.start`` may come before the ``path.pieces`` it places.
 
     A new path (``path.waypoints`` or ``path.pieces``), or a ``path.start`` or ``path.heading``
     that moves where the path starts, starts the walker at the new path's start, at its start
@@ -292,14 +294,25 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, str] | Iterable[s
     else:
         items = [parse_assignment(item) for item in overrides]
     before = scenario
-    path_keys: list[str] = []
+    hints = _hints(PathSpec)
+    path: dict[str, Any] = {}  # the path's fields, set together as a file's [path] table sets them
+    given: list[str] = []
     pose_given = False
     for key, value in items:
         parts = key.split(".")
-        scenario = _replace_path(scenario, parts, value, key)
-        if parts[0] == "path":
-            path_keys += parts[1:2]
+        if parts[0] == "path" and len(parts) == 2 and parts[1] in hints:
+            path[parts[1]] = _from_text(key, value, hints[parts[1]])
+            given.append(f"{key}={value}")
+        else:
+            scenario = _replace_path(scenario, parts, value, key)
         pose_given = pose_given or parts[0] == "initial_pose"
+    if path:
+        try:
+            scenario = _replace(scenario, {"path": _replace(scenario.path, path)})
+        except ScenarioError:
+            raise
+        except (ValueError, TypeError) as error:
+            raise ScenarioError(f"{', '.join(given)}: {error}") from None
     if pose_given:
         return scenario
-    return _start_on_new_path(before, scenario, path_keys)
+    return _start_on_new_path(before, scenario, path)

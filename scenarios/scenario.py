@@ -106,11 +106,13 @@ class PathSpec:
       U-turn, a loop, arcs of different radii).
 
     Setting one form through :meth:`replace` (as ``--set`` and scenario files do) clears the
-    other.
+    other and its fields. A field of the other form away from its default is refused, not
+    ignored: a waypoints path starts at its first waypoint along its first leg, and a path of
+    pieces sets its arcs' radii in the pieces.
 
     Attributes:
         waypoints: (x, y) points [m]; the path starts at the first.
-        corner_radius: radius of the arcs that round the corners [m].
+        corner_radius: radius of the arcs that round the corners of a waypoints path [m].
         start: (x, y) start point of a path given by pieces [m].
         heading: heading at the start of a path given by pieces [rad].
         pieces: the pieces, in order.
@@ -155,6 +157,19 @@ class PathSpec:
                 "path needs either waypoints (with corner_radius) or pieces (with start and "
                 "heading), not " + ("both" if points else "neither")
             )
+        default = _path_defaults()
+        if points and (tuple(start) != default["start"] or self.heading != default["heading"]):
+            raise ScenarioError(
+                f"path.start and path.heading place a path given by pieces (got start={start!r}, "
+                f"heading={self.heading!r}); a path given by waypoints starts at its first "
+                "waypoint along its first leg (to give pieces instead, set path.pieces first)"
+            )
+        if pieces and self.corner_radius != default["corner_radius"]:
+            raise ScenarioError(
+                f"path.corner_radius (got {self.corner_radius!r}) rounds the corners of a path "
+                "given by waypoints; a path given by pieces sets each arc's radius in its pieces "
+                "(to give waypoints instead, set path.waypoints first)"
+            )
         try:
             self.build()
         except InvalidParameter as error:
@@ -179,11 +194,20 @@ class PathSpec:
     def replace(self, **changes: Any) -> PathSpec:
         """A copy with ``changes``; giving waypoints clears pieces and giving pieces clears
         waypoints, so a path can be switched from one form to the other in one step."""
+        default = _path_defaults()
         if changes.get("pieces") and "waypoints" not in changes:
             changes["waypoints"] = ()
+            changes.setdefault("corner_radius", default["corner_radius"])
         if changes.get("waypoints") and "pieces" not in changes:
             changes["pieces"] = ()
+            changes.setdefault("start", default["start"])
+            changes.setdefault("heading", default["heading"])
         return dataclasses.replace(self, **changes)
+
+
+def _path_defaults() -> dict[str, Any]:
+    """The defaults of :class:`PathSpec`'s fields: those of the form a path does not use."""
+    return {f.name: f.default for f in dataclasses.fields(PathSpec)}
 
 
 _GROUPS: dict[str, type] = {

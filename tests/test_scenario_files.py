@@ -163,6 +163,29 @@ def test_set_switches_a_path_from_waypoints_to_pieces_and_back() -> None:
         scenarios.with_overrides(base, ["path.pieces=[3]"])
 
 
+def test_a_field_of_the_other_path_form_is_refused_not_ignored(tmp_path: Path) -> None:
+    waypoints = scenarios.get("paper-cooperative")  # a waypoints path
+    for key in ("path.heading=0.3", "path.start=[1,2]"):
+        with pytest.raises(ScenarioError, match="place a path given by pieces"):
+            scenarios.with_overrides(waypoints, [key])
+    file = _write(tmp_path, 'base = "paper-cooperative"\n[path]\nheading = 0.3\n', "h.toml")
+    with pytest.raises(ScenarioError, match="place a path given by pieces"):
+        scenarios.load(file)
+    pieces = scenarios.with_overrides(waypoints, ['path.pieces=[{"length": 3}]'])
+    assert pieces.path.corner_radius == 1.0  # the waypoints' 1.5 went with them
+    with pytest.raises(ScenarioError, match=r"corner_radius .* rounds the corners"):
+        scenarios.with_overrides(pieces, ["path.corner_radius=0.5"])
+    # Switching back clears the pieces' start and heading; --set takes the path's keys in any
+    # order, as a file's [path] table does.
+    placed = scenarios.with_overrides(pieces, ["path.heading=0.5", "path.start=[1,1]"])
+    back = scenarios.with_overrides(placed, ["path.waypoints=[[0,0],[4,0]]"])
+    assert (back.path.start, back.path.heading) == ((0.0, 0.0), 0.0)
+    either = scenarios.with_overrides(
+        waypoints, ["path.start=[2,1]", 'path.pieces=[{"length": 3}]']
+    )
+    assert either.path.start == (2.0, 1.0) and either.initial_pose == (2.0, 1.0, 0.0)
+
+
 # ---------------------------------------------------------------------------------------------
 # friwalk show
 

@@ -85,7 +85,8 @@ def _same_but_name(a: scenarios.Scenario, b: scenarios.Scenario) -> None:
     ("text", "assignments"),
     [
         ('base = "hallway-right-angles"\n[path]\ncorner_radius = 0.8', ["path.corner_radius=0.8"]),
-        ('base = "s-curve"\n[path]\nheading = 0.3', ["path.heading=0.3"]),
+        ('base = "s-curve"\n[path]\npieces = [{length = 3.0}]\nheading = 0.3',
+         ["path.heading=0.3", 'path.pieces=[{"length": 3}]']),
         ('base = "paper-cooperative"\n[path]\nwaypoints = [[0, 0], [5, 0], [5, 5]]',
          ["path.waypoints=[[0,0],[5,0],[5,5]]"]),
         ('base = "paper-cooperative"\n[path]\nwaypoints = [[20, 20], [30, 20]]',
