@@ -290,6 +290,15 @@ def test_expansion_is_deterministic_and_ids_are_stable() -> None:
     assert expand(_spec(overrides=(*SHORT, "seed=1")))[0].seed != expand(_spec())[0].seed
 
 
+def test_the_set_and_the_grid_give_a_point_its_path_together_as_its_runs() -> None:
+    # path.start places the grid's pieces: checked at each point as each run applies it.
+    pieces = ('[{"length": 3}]', '[{"length": 4}]')
+    runs = expand(_spec(overrides=(*SHORT, "path.start=[1,1]"), grid=(("path.pieces", pieces),)))
+    scenarios = [sweep_spec.resolve(run) for run in runs]
+    assert [s.path.start for s in scenarios] == [(1.0, 1.0)] * 4
+    assert {s.path.pieces[0].length for s in scenarios} == {3.0, 4.0}
+
+
 def test_grid_and_jitter_parsing() -> None:
     assert sweep.parse_grid("guidance.T_d=0.02, 0.1,0.5") == (
         "guidance.T_d",

@@ -243,9 +243,6 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
         raise SweepError("seed cannot be swept or jittered; use --seeds (and --set seed=BASE)")
 
     loaded = scenarios.load(spec.scenario)
-    base = with_overrides(loaded, list(spec.overrides))
-    if base.seed < 0:
-        raise SweepError(f"the base seed must be >= 0, got {base.seed}")
     points = list(itertools.product(*[[(key, v) for v in values] for key, values in spec.grid]))
     width = len(str(spec.seeds - 1))
     runs: list[RunSpec] = []
@@ -253,13 +250,17 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
     for point_index, point in enumerate(points):
         assignments = [f"{key}={value}" for key, value in point]
         where = ", ".join(assignments) or spec.scenario
-        at_point = with_overrides(base, assignments)  # ScenarioError names the key and value
+        # In one call, as each run's overrides: the path's keys go in together, and a given
+        # initial_pose wins over a grid's new path. ScenarioError names the key and value.
+        at_point = with_overrides(loaded, [*spec.overrides, *assignments])
+        if at_point.seed < 0:
+            raise SweepError(f"the base seed must be >= 0, got {at_point.seed}")
         same = seen.setdefault(_fingerprint(at_point), where)
         if same != where:  # 0.5 and 0.50: two spellings of one value
             raise SweepError(f"--grid points {same} and {where} give the same scenario")
         _check_path(at_point, where)
         for seed_index in range(spec.seeds):
-            seed = run_seed(base.seed, seed_index)
+            seed = run_seed(at_point.seed, seed_index)
             overrides = [*spec.overrides, *assignments, f"seed={seed}"]
             drawn: list[tuple[str, float]] = []
             if spec.jitter:
