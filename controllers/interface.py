@@ -237,13 +237,9 @@ class ControllerError(RuntimeError):
     """A controller returned something that is not a brake command, or raised."""
 
 
-def as_action(
-    name: str, obs: Observation, out: object, check_diagnostics: bool = True
-) -> BrakeAction:
-    """The controller ``name``'s output at ``obs`` as a checked :class:`BrakeAction`.
-
-    ``check_diagnostics``: also check that every diagnostic is a number with a text name (the
-    on-board computer checks the first tick's; the recorded set is then fixed).
+def as_action(name: str, obs: Observation, out: object) -> BrakeAction:
+    """The controller ``name``'s output at ``obs`` as a checked :class:`BrakeAction`, its
+    diagnostics too (each a number with a text name), every tick.
 
     Raises:
         ControllerError: naming the controller and the tick, for anything but two levels in
@@ -270,7 +266,7 @@ def as_action(
             f"controller {name!r} at t = {obs.t:.2f} s returned levels "
             f"({action.level_left!r}, {action.level_right!r}); levels lie in [0, 1]"
         )
-    if check_diagnostics and action.diagnostics is not None:
+    if action.diagnostics:
         for key, value in action.diagnostics.items():
             if (
                 not isinstance(key, str)

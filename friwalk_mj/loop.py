@@ -21,7 +21,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from friwalk_mj.controllers.estimation import TruthSample
-from friwalk_mj.controllers.interface import ControllerError, Observation, batch_from
+from friwalk_mj.controllers.interface import Observation, batch_from
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.walker import handle_forces_to_wheel_torques
 from friwalk_mj.faults import FaultInjector
@@ -99,13 +99,11 @@ class _Buffer:
         )
         self.keys: tuple[str, ...] = SERIES_KEYS
         self._diagnostics: tuple[str, ...] = ()
-        self._diagnostic_set: frozenset[str] = frozenset()
         self.rows = np.empty((0, len(SERIES_KEYS)))
         self.made = self.sent = 0
 
     def _start(self, diagnostics: Mapping[str, float]) -> None:
         self._diagnostics = tuple(diagnostics)
-        self._diagnostic_set = frozenset(self._diagnostics)
         self.keys = SERIES_KEYS + tuple(DIAGNOSTIC_PREFIX + k for k in self._diagnostics)
         self.rows = np.empty((self._capacity, len(self.keys)))
 
@@ -122,15 +120,7 @@ class _Buffer:
         row = self.rows[self.made]
         n = len(SERIES_KEYS)
         row[:n] = record
-        if self._diagnostics:
-            if diagnostics.keys() != self._diagnostic_set:
-                extra = sorted(set(diagnostics) - self._diagnostic_set)
-                if extra:
-                    raise ControllerError(
-                        f"the controller's diagnostics {extra} at t = {record.t:.2f} s were not "
-                        f"there at the first tick ({sorted(self._diagnostic_set)}): a run "
-                        "records a fixed set of diagnostics"
-                    )
+        if self._diagnostics:  # the first tick's names (Onboard.command refuses others)
             row[n:] = [diagnostics.get(key, math.nan) for key in self._diagnostics]
         self.made += 1
 

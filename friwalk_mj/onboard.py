@@ -146,8 +146,8 @@ class Onboard:
         self._command = RELEASED
         self._lag = _HeldLevels(context.brake.time_constant, context.dt)
         self._feedback = (0.0, 0.0)
+        self._diagnostic_names: frozenset[str] | None = None
         self._s: float | None = None
-        self._first = True
         self._health = Health(None, False, False, False, False, False, False, False, None)
 
     @property
@@ -285,12 +285,12 @@ class Onboard:
         controller's, or a policy's) through the safety monitor to the brake command.
 
         Raises:
-            ControllerError: ``out`` is not a brake command (naming the controller and the tick).
+            ControllerError: ``out`` is not a brake command, or names a diagnostic the first
+                tick's did not (naming the controller and the tick).
         """
         ctx = self._context
         health = self._health
-        action = as_action(ctx.name, obs, out, check_diagnostics=self._first)
-        self._first = False
+        action = as_action(ctx.name, obs, out)
         levels = safe_levels(
             self._monitor.setup.params,
             health,
@@ -301,6 +301,16 @@ class Onboard:
         hold = action.hold and not health.degraded
         self._command = BrakeCommand(levels[0], levels[1], hold)
         diagnostics = action.diagnostics if action.diagnostics is not None else NO_DIAGNOSTICS
+        if self._diagnostic_names is None:  # the first tick's: the run records these
+            self._diagnostic_names = frozenset(diagnostics)
+        elif diagnostics.keys() != self._diagnostic_names:
+            extra = sorted(set(diagnostics) - self._diagnostic_names)
+            if extra:
+                raise ControllerError(
+                    f"controller {ctx.name!r} at t = {obs.t:.2f} s: diagnostics {extra} were "
+                    f"not there at the first tick ({sorted(self._diagnostic_names)}); a run "
+                    "records a fixed set of diagnostics (a missing one is recorded as NaN)"
+                )
         return OnboardTick(self._command, diagnostics, self._last_estimate, health, obs)
 
     def step(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from friwalk_mj.controllers.guidance import (
 )
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.walker import WalkerParams
+from friwalk_mj.loop import RunAborted
 from friwalk_mj.plant import substeps
 from friwalk_mj.scenarios import PathPiece, PathSpec
 
@@ -239,3 +241,34 @@ def test_a_walker_pulled_back_across_the_end_line_has_not_completed() -> None:
     result = simulate(scenario)
     assert result.series["x"][-1] < 0.0  # it went back over the line
     assert not result.metrics["completed"]
+
+
+@pytest.mark.parametrize(
+    ("first", "later", "message"),
+    [
+        ("None", '{"late": 1.0}', r"at t = 0.50 s: diagnostics \['late'\] were not there"),
+        ('{"d": 1.0}', '{"d": "x"}', r"at t = 0.50 s: diagnostic 'd' = 'x' is not a number"),
+    ],
+)
+def test_a_diagnostic_that_changes_after_the_first_tick_fails_the_run_naming_it(
+    tmp_path: pathlib.Path, first: str, later: str, message: str
+) -> None:
+    file = tmp_path / "late_diagnostics.py"
+    file.write_text(
+        "from friwalk_mj.controllers.interface import BrakeAction\n"
+        "class Late:\n"
+        "    def step(self, obs):\n"
+        f"        return BrakeAction(0.0, 0.0, False, {later} if obs.t > 0.495 else {first})\n"
+        "def make(context):\n"
+        "    return Late()\n"
+    )
+    scenario = dataclasses.replace(
+        scenarios.get("paper-cooperative"),
+        controller=f"{file}:make",
+        duration=1.0,
+        plant="unicycle",
+    )
+    with pytest.raises(RunAborted, match=f"controller '{file}:make' {message}") as caught:
+        simulate(scenario)
+    assert caught.value.status == "failed"
+    assert caught.value.result.metrics["sim_time_s"] == pytest.approx(0.5, abs=0.011)

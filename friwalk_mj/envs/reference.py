@@ -42,7 +42,7 @@ class ReferencePolicy:
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         obs = to_observation(observation, self._ticks * self._dt)
         self._ticks += 1
-        action = as_action("paper", obs, self._controller.step(obs), check_diagnostics=False)
+        action = as_action("paper", obs, self._controller.step(obs))
         return np.array([action.level_left, action.level_right])
 
 
