@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import traceback
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -224,13 +225,17 @@ class RunFiles:
                 )
 
     def aborted(self, aborted: RunAborted) -> None:
-        """metrics.json of a run that stopped early: its status, error and partial metrics."""
+        """metrics.json of a run that stopped early: its status, error and partial metrics;
+        a failed one's traceback too (the failing line of a user's controller, say)."""
         if self.out is not None:
+            cause = aborted.cause
+            failed = {"traceback": "".join(traceback.format_exception(cause))}
             write_json(
                 self.out / "metrics.json",
                 {
                     "status": aborted.status,
-                    "error": f"{type(aborted.cause).__name__}: {aborted.cause}",
+                    "error": f"{type(cause).__name__}: {cause}",
+                    **(failed if aborted.status == "failed" else {}),
                     **aborted.result.metrics,
                 },
             )

@@ -49,6 +49,14 @@ def kbint(ctx):
 
 def ctrl_c(ctx):
     return Raising(lambda: os.kill(os.getpid(), signal.SIGINT))  # what a terminal sends
+
+
+def _bad_gain():
+    raise ValueError("gain out of range")
+
+
+def valueerror(ctx):
+    return Raising(_bad_gain)
 """
 
 SHORT = ("duration=1", "plant=unicycle")
@@ -107,6 +115,25 @@ def test_systemexit_and_keyboardinterrupt_raised_by_a_run_fail_that_run_only(
         assert (again.ran, again.skipped) == (0, 16)  # failed runs are done
     for rows in tables.values():
         assert rows == tables[1, 1]
+
+
+@pytest.mark.parametrize("batch", [1, 2])
+def test_a_failed_runs_metrics_hold_the_traceback_to_the_users_line(
+    tmp_path: Path, batch: int
+) -> None:
+    plugin = _plugin(tmp_path)
+    spec = SweepSpec(
+        "paper-cooperative",
+        grid=(("controller", (f"{plugin}:valueerror", "paper")),),
+        overrides=SHORT,
+    )
+    out = tmp_path / "out"
+    assert run_sweep(spec, out, batch=batch, progress=False).failed == 1
+    (row,) = [row for row in _rows(out) if row["status"] == "failed"]
+    metrics = json.loads((out / "runs" / row["run"] / "metrics.json").read_text())
+    assert "ValueError: gain out of range" in metrics["error"]
+    assert 'ctrls.py", line' in metrics["traceback"]  # where the user's code raised
+    assert 'raise ValueError("gain out of range")' in metrics["traceback"]
 
 
 def test_the_command_reports_such_runs_as_failed_and_exits_1(

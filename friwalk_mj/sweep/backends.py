@@ -143,8 +143,8 @@ def read_metrics(path: Path) -> dict[str, Any] | None:
 def execute(run: RunSpec, runs_dir: str, record: bool) -> dict[str, Any]:
     """Run one sweep run into ``runs_dir/<id>/`` and return its metrics.json content.
 
-    Never raises for a failed run: any exception becomes ``status: failed`` with ``error`` (and
-    ``traceback`` when it is not a ``RunAborted``), written to metrics.json like a normal run's,
+    Never raises for a failed run: any exception becomes ``status: failed`` with ``error`` and
+    ``traceback`` (the runner's for a ``RunAborted``), written to metrics.json like a normal run's,
     and so does a ``SystemExit`` or ``KeyboardInterrupt`` the run raises itself (module
     docstring); only one that a signal to the sweep caused goes on out (a ``KeyboardInterrupt``
     the loop caught then gives ``status: interrupted``).
