@@ -32,7 +32,7 @@ import numpy as np
 
 from friwalk_mj.files import write_text
 from friwalk_mj.sweep import SweepResult, run_sweep
-from friwalk_mj.sweep.outputs import _csv_text
+from friwalk_mj.sweep.outputs import _csv_text, markdown_cell
 from friwalk_mj.sweep.spec import SweepError, SweepSpec, parse_grid
 
 PLANT_AXIS = ("plant", ("mujoco", "unicycle"))
@@ -202,11 +202,6 @@ def point_table(
     return table
 
 
-def _cell(text: str) -> str:
-    """``text`` in a markdown table cell (its bars escaped)."""
-    return text.replace("|", "\\|")
-
-
 def _g(value: float | None) -> str:
     return "-" if value is None else f"{value:.3g}"
 
@@ -229,10 +224,12 @@ def render_markdown(spec: SweepSpec, pairs: Sequence[dict[str, Any]]) -> str:
         bound = f"{tol.absolute:g} {unit}".strip()
         if tol.relative:
             bound += f" or {100 * tol.relative:g} %"
-        lines.append(f"| {_cell(label)} | {bound} | {tol.reason} |")
+        lines.append(f"| {markdown_cell(label)} | {bound} | {tol.reason} |")
     lines += [
         "",
-        "| " + " | ".join([*axes, *(_cell(label) for _, label, _ in FIDELITY_METRICS)]) + " |",
+        "| "
+        + " | ".join([*axes, *(markdown_cell(label) for _, label, _ in FIDELITY_METRICS)])
+        + " |",
         "| " + " | ".join(["---"] * (len(axes) + len(FIDELITY_METRICS))) + " |",
     ]
     for values, stats in point_table(spec, pairs):

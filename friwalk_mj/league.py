@@ -33,7 +33,7 @@ from friwalk_mj.scenarios import to_dict
 from friwalk_mj.sweep import SweepResult
 from friwalk_mj.sweep.backends import check_backend
 from friwalk_mj.sweep.engine import Execution, check_batch, execute_runs
-from friwalk_mj.sweep.outputs import _csv_text, _flatten
+from friwalk_mj.sweep.outputs import _csv_text, _flatten, markdown_cell
 from friwalk_mj.sweep.spec import MAX_RUNS, RunSpec, SweepError, SweepSpec, expand
 
 # The default suite: the paper's experiments, and people and paths where the controllers differ
@@ -219,7 +219,8 @@ def render_markdown(spec: LeagueSpec, rows: Sequence[dict[str, Any]]) -> str:
             lines.append("| failed runs | " + " | ".join(failed) + " |")
         for key, label, unit in LEAGUE_METRICS:
             cells = [_cell(_values(g, key)) for g in groups.values()]
-            lines.append(f"| {label}{f' [{unit}]' if unit else ''} | " + " | ".join(cells) + " |")
+            name = markdown_cell(f"{label} [{unit}]" if unit else label)
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,10 @@ def test_league_runs_every_controller_on_the_same_seeds_and_resumes(tmp_path: Pa
     table = (tmp_path / "league.md").read_text()
     assert table.count("| metric | paper | bangbang |") == 2
     assert "| time in the tunnel |" in table and "| completed | 0 / 2 | 0 / 2 |" in table
+    assert "| mean \\|l\\| on the path [m] |" in table  # a bar in a label is escaped
+    for block in table.split("\n\n"):  # every row of a table has its header's cells
+        rows = [line for line in block.splitlines() if line.startswith("|")]
+        assert len({len(re.split(r"(?<!\\)\|", row)) for row in rows}) <= 1, block
     assert (tmp_path / "league.png").stat().st_size > 10_000
     again = run_league(spec, tmp_path, workers=1, progress=False)
     assert again.ran == 0 and again.skipped == 8

@@ -53,6 +53,9 @@ def test_one_and_two_workers_write_identical_results(tmp_path: Path, plant: str)
     for name in ("results.csv", "summary.csv", "summary.md"):
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
     assert (tmp_path / "two" / "summary.png").stat().st_size > 0
+    summary = (tmp_path / "one" / "summary.md").read_text()
+    table = [line for line in summary.splitlines() if line.startswith("|")]
+    assert len({len(re.split(r"(?<!\\)\|", row)) for row in table}) == 1, summary  # \| escaped
     header, *lines = (tmp_path / "one" / "results.csv").read_text().splitlines()
     assert len(lines) == 4
     assert "wall_time_s" not in header and "realtime_factor" not in header

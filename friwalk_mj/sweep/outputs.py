@@ -21,6 +21,12 @@ TIMING_KEYS = ("wall_time_s", "realtime_factor")
 # metrics.json keys that are not metrics.
 _NON_METRIC_KEYS = ("status", "error", "traceback")
 
+
+def markdown_cell(text: str) -> str:
+    """``text`` in a markdown table cell: its bars escaped (``mean |l|`` would split the cell)."""
+    return text.replace("|", "\\|")
+
+
 # (metrics.json key, label, unit) of the summary; keys missing from the metrics are left out.
 SUMMARY_METRICS: tuple[tuple[str, str, str], ...] = (
     ("completion_time_s", "completion time", "s"),
@@ -207,10 +213,10 @@ def _write_summary(
     ]
     md_header = [*grid_keys, "finished / runs", "completed"]
     md_header += [f"{label} [{unit}]" if unit else label for _, label, unit in metrics]
-    lines.append("| " + " | ".join(md_header) + " |")
+    lines.append("| " + " | ".join(markdown_cell(cell) for cell in md_header) + " |")
     lines.append("|" + "---|" * len(md_header))
     for _, point, counts, stats in table:
-        cells = [v for _, v in point]
+        cells = [markdown_cell(str(v)) for _, v in point]
         cells += [f"{counts['finished']} / {counts['runs']}", str(counts["completed"])]
         for key, _, _ in metrics:
             median, q25, q75, n = stats[key]
