@@ -103,8 +103,9 @@ def _walker_keys(walker: WalkerSpec) -> str:
 
 def _make_controller(scenario: Scenario, context: ControllerContext) -> Controller:
     """The scenario's controller from its factory; ScenarioError naming the controller when the
-    factory refuses ``context`` or raises (its exception is the ``__cause__``), or when the
-    controller's class declares a ``batch_from`` that is neither None nor an integer."""
+    factory refuses ``context`` or raises (its exception is the ``__cause__``), returns what has
+    no ``step`` method, or when the controller's class declares a ``batch_from`` that is neither
+    None nor an integer."""
     name = scenario.controller
     factory = resolve(name)
     try:
@@ -119,6 +120,11 @@ def _make_controller(scenario: Scenario, context: ControllerContext) -> Controll
             f"controller {name!r}: its factory raised {type(error).__name__}: {error} (a bug in "
             f"the factory, or a value{given} that it does not accept)"
         ) from error
+    if not callable(getattr(controller, "step", None)):
+        raise ScenarioError(
+            f"controller {name!r}: its factory returned {controller!r}, which has no step(obs) "
+            "method; a factory returns the controller object (with step), not the levels"
+        )
     try:
         batch_from(controller)  # its class's own declaration, checked before anything runs
     except ControllerError as error:

@@ -94,10 +94,24 @@ def _setup_errors(tmp_path: Path) -> dict[str, tuple[list[str], list[str]]]:
             ],
             ["odd.py:make'", "batch_from must be None or"],
         ),
+        "no step": (
+            [
+                "controller="
+                + _controller(
+                    tmp_path,
+                    "levels.py",
+                    """
+                    def make(context):
+                        return (0.0, 0.0)
+                    """,
+                )
+            ],
+            ["levels.py:make'", "returned (0.0, 0.0), which has no step(obs) method"],
+        ),
     }
 
 
-CASES = ["factory raises", "walker tips over", "control period", "batch_from"]
+CASES = ["factory raises", "walker tips over", "control period", "batch_from", "no step"]
 
 
 @pytest.mark.parametrize("case", CASES)
