@@ -214,12 +214,15 @@ def _origin(args: argparse.Namespace, scenario: scenarios.Scenario) -> dict[str,
     """Where a run's scenario came from (for scenario.json and the printed name): what was
     given, the command line's changes, and whether the result is the registered scenario of
     its name."""
-    registered = scenario.name in scenarios.names()
+    given = str(args.name)
+    # A file registered under its file name may name its scenario otherwise.
+    name = given if given in scenarios.names() else scenario.name
+    registered = name in scenarios.names()
     return {
-        "given": str(args.name),
+        "given": given,
         "changes": _changes(args),
         "registered_name": registered,
-        "is_registered_scenario": registered and scenario == scenarios.get(scenario.name),
+        "is_registered_scenario": registered and scenario == scenarios.get(name),
     }
 
 

@@ -247,3 +247,24 @@ def test_list_shows_the_good_files_and_names_the_broken_one(
     assert "good" in out and "ours" in out and "paper-cooperative" in out
     assert err.startswith("friwalk: error: ") and "broken.toml: not valid TOML" in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_a_file_registered_under_its_file_name_runs_as_the_registered_scenario(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    (lab / "fig8.toml").write_text(
+        'name = "figure-eight"\nbase = "paper-cooperative"\nduration = 0.3\nplant = "unicycle"\n'
+    )
+    monkeypatch.setattr(scenarios, "_folders", [])
+    monkeypatch.setenv(scenarios.FOLDERS_VARIABLE, str(lab))
+    for changes, verdict in (([], "the registered scenario"), (["--set", "duration=0.2"], "not")):
+        out = tmp_path / f"run{len(changes)}"
+        assert main(["run", "fig8", *changes, "--no-record", "--out", str(out)]) == 0
+        assert (
+            f"figure-eight (from fig8{', changed: duration=0.2' if changes else ''}; {verdict}"
+            in (capsys.readouterr().out)
+        )
+        origin = json.loads((out / "scenario.json").read_text())["origin"]
+        assert origin["is_registered_scenario"] == (not changes)
