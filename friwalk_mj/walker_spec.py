@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from friwalk_mj.controllers.validation import InvalidParameter, in_range, positive
 from friwalk_mj.controllers.walker import GRAVITY, WalkerParams
+from friwalk_mj.files import from_folder
 from friwalk_mj.models import SCENE_XML
 
 PACKAGED_MODEL = "friwalk"
@@ -39,7 +41,10 @@ class WalkerSpec:
 
     Attributes:
         model: ``"friwalk"`` for the packaged walker, or the path of an MJCF scene file that
-            uses the same names (``friwalk_mj.model`` lists them).
+            uses the same names (``friwalk_mj.model`` lists them). A relative path is taken
+            from the current folder (from a scenario file, from that file's folder:
+            :func:`absolute_model`) and kept as an absolute one, so the walker is the same
+            file wherever its run is run again from.
         payload_mass: a point mass carried by the chassis (shopping, a bag on the seat) [kg].
             0 adds nothing.
         payload_x: its position ahead of the rear-axle mid-point, body x [m] (0.2: over the seat).
@@ -73,11 +78,14 @@ class WalkerSpec:
     def __post_init__(self) -> None:
         if not isinstance(self.model, str) or not self.model:
             raise InvalidParameter(f"walker.model must be a file name, got {self.model!r}")
-        if self.model != PACKAGED_MODEL and not Path(self.model).is_file():
+        given, model = self.model, absolute_model(self.model)
+        if model != PACKAGED_MODEL and not Path(model).is_file():
+            where = repr(model) if given == model else f"{given!r} at {model}"
             raise InvalidParameter(
-                f"walker.model: no MJCF file {self.model!r} (use {PACKAGED_MODEL!r} for the "
+                f"walker.model: no MJCF file {where} (use {PACKAGED_MODEL!r} for the "
                 "packaged walker)"
             )
+        object.__setattr__(self, "model", model)
         in_range("walker", "payload_mass", self.payload_mass, 0.0, MAX_PAYLOAD, "kg")
         in_range("walker", "payload_x", self.payload_x, -PAYLOAD_REACH, PAYLOAD_REACH, "m")
         in_range("walker", "payload_z", self.payload_z, -PAYLOAD_REACH, PAYLOAD_REACH, "m")
@@ -105,6 +113,14 @@ class WalkerSpec:
         assumes (it knows its own frame, casters included, not what is in its basket or the
         floor)."""
         return WalkerSpec(model=self.model, caster_trail=self.caster_trail)
+
+
+def absolute_model(model: str, folder: str | os.PathLike[str] | None = None) -> str:
+    """``WalkerSpec.model`` with a relative file path taken from ``folder`` (the current folder
+    when None); ``"friwalk"`` (the packaged walker) and an absolute path as they are."""
+    if not isinstance(model, str) or not model or model == PACKAGED_MODEL:
+        return model
+    return from_folder(model, folder)
 
 
 def with_payload(params: WalkerParams, walker: WalkerSpec) -> WalkerParams:

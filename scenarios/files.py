@@ -21,11 +21,15 @@ walker at the new path's start, at its start heading; ``initial_pose`` in the fi
 ``corner_radius`` alone keeps the base's initial pose (``overrides``). A base may be another
 file of a scenarios folder, but the bases may not form a cycle. Values must have the field's
 type (a number where a number is expected, ...); each error names the file and the key and says
-what is allowed.
+what is allowed. A relative file path in a file (``controller = "ctrl.py:make"``, ``[walker]
+model = "lab/scene.xml"``) is taken from the file's folder, not the current one, and kept as
+an absolute path (a base's paths from the base's file's folder); ``friwalk show`` prints it so.
 
 A run folder's ``scenario.json`` holds the resolved scenario with the package versions that ran
 it; loading it back gives the same scenario (the same seed, so the same run), with a
-:class:`VersionMismatch` warning when the installed versions differ.
+:class:`VersionMismatch` warning when the installed versions differ. Its file paths are
+absolute, so it runs from any folder (a relative one, written by an older version, is taken
+from the current folder, as it was then).
 """
 
 from __future__ import annotations
@@ -44,9 +48,11 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from friwalk_mj.plugins import absolute
 from friwalk_mj.scenarios.overrides import build, with_values
 from friwalk_mj.scenarios.scenario import NAME_PATTERN, PathSpec, Scenario, ScenarioError
 from friwalk_mj.versions import package_versions
+from friwalk_mj.walker_spec import absolute_model
 
 __all__ = [
     "BASE_KEY",
@@ -98,6 +104,16 @@ def _pose_at_start(path_data: Any) -> list[float]:
     return list(build(PathSpec, path_data, "path").start_pose())
 
 
+def _from_folder(data: dict[str, Any], folder: Path) -> None:
+    """The file paths of a scenario file's ``data`` (a controller file, ``walker.model``)
+    taken from ``folder``, the file's own, in place; the other values as they are."""
+    if isinstance(data.get("controller"), str):
+        data["controller"] = absolute(data["controller"], folder)
+    walker = data.get("walker")
+    if isinstance(walker, dict) and isinstance(walker.get("model"), str):
+        walker["model"] = absolute_model(walker["model"], folder)
+
+
 def read_toml(path: str | os.PathLike[str]) -> Scenario:
     """The scenario of a TOML scenario file (see the module docstring).
 
@@ -145,6 +161,7 @@ def _read_toml(file: Path) -> Scenario:
         for key in data:
             if key not in allowed:
                 raise ScenarioError(f"unknown key {key!r}; {', '.join(allowed)} exist at the top")
+        _from_folder(data, file.parent)
         base_name = data.pop(BASE_KEY, None)
         data.setdefault("name", _default_name(file))
         if base_name is None:

@@ -33,7 +33,7 @@ from friwalk_mj.controllers.validation import (
 )
 from friwalk_mj.faults import FaultParams
 from friwalk_mj.people import PersonParams
-from friwalk_mj.plugins import check_name
+from friwalk_mj.plugins import absolute, check_name
 from friwalk_mj.sensors import SensorParams
 from friwalk_mj.walker_spec import WalkerSpec
 
@@ -304,6 +304,8 @@ class Scenario:
             check_name(self.controller)
         except InvalidParameter as error:
             raise ScenarioError(str(error)) from None
+        # A controller file as an absolute path: the run is the same wherever it is run again.
+        object.__setattr__(self, "controller", absolute(self.controller))
         params = self.controller_params
         if not isinstance(params, dict) or not all(
             isinstance(k, str) and isinstance(v, int | float | str | bool)

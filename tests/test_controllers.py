@@ -89,6 +89,48 @@ def test_a_user_controller_from_a_file_gets_its_context_and_observations(tmp_pat
     assert resolve(f"{spec}:make") is resolve(f"{spec}:make")
 
 
+def test_an_edited_controller_file_runs_its_new_code_in_the_same_session(
+    tmp_path: Path,
+) -> None:
+    """The file changes between two runs of one Python session (within the same second and to
+    the same size, which a bytecode cache would not notice): the second run runs the new code;
+    an unchanged file is not executed again."""
+    body = """
+        class Constant:
+            def step(self, obs):
+                return (LEVEL, 0.0)
+        def make(context):
+            return Constant()
+        LEVEL = 0.{digit}
+        """
+    spec = _write(tmp_path, body.format(digit=2)) + ":make"
+    first = simulate(_short(spec)).series["commanded_left"]
+    assert (first == 0.2).all()
+    assert resolve(spec) is resolve(spec)  # unchanged: the same module, not run again
+    before = resolve(spec)
+    _write(tmp_path, body.format(digit=7))
+    second = simulate(_short(spec)).series["commanded_left"]
+    assert (second == 0.7).all()
+    assert resolve(spec) is not before and resolve(spec) is resolve(spec)
+    # A broken edit is an error naming the file, not the old code run again.
+    _write(tmp_path, body.format(digit=7).replace("(LEVEL, 0.0)", "(LEVEL, 0.0"))
+    with pytest.raises(ScenarioError, match="does not run: SyntaxError"):
+        check_scenario(_short(spec))
+
+
+def test_a_relative_controller_file_given_from_python_is_taken_from_the_current_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _write(tmp_path, "raise ValueError('found me')\n", "here.py")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ScenarioError, match="found me"):
+        check_scenario(_short("here.py:make"))
+    assert _short("here.py:make").controller == f"{tmp_path / 'here.py'}:make"  # kept absolute
+    monkeypatch.chdir(tmp_path.parent)  # where it looks is in the error, absolute
+    with pytest.raises(ScenarioError, match=f"'{tmp_path.parent / 'here.py'}' does not exist"):
+        check_scenario(_short("here.py:make"))
+
+
 @pytest.mark.parametrize(
     ("body", "message"),
     [

@@ -6,12 +6,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import shutil
 from pathlib import Path
 
 import pytest
 
 from friwalk_mj import scenarios
 from friwalk_mj.cli import main
+from friwalk_mj.models import SCENE_XML
 from friwalk_mj.runner import run
 from friwalk_mj.scenarios import PathPiece, PathSpec, ScenarioError
 
@@ -258,6 +260,88 @@ def test_a_broken_scenario_json_is_a_clear_error(
     (tmp_path / "scenario.json").write_text("[1, 2")
     assert main(["run", str(tmp_path / "scenario.json")]) == 2
     assert "not valid JSON" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------
+# Relative file paths: from the scenario file's folder, kept absolute
+
+
+CONTROLLER = (
+    "def make(context):\n    return Steady()\nclass Steady:\n    def step(self, obs):\n"
+    "        return (0.3, 0.0)\n"
+)
+
+
+def _model_copy(folder: Path) -> None:
+    """The packaged walker's MJCF copied into ``folder`` (a user's own model)."""
+    folder.mkdir(parents=True)
+    for name in (SCENE_XML.name, "friwalk.xml"):
+        shutil.copy(SCENE_XML.parent / name, folder / name)
+
+
+def test_relative_paths_in_a_file_are_taken_from_its_folder_and_its_run_runs_anywhere(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    lab, elsewhere = tmp_path / "lab", tmp_path / "elsewhere"
+    _model_copy(lab / "mymodel")
+    elsewhere.mkdir()
+    (lab / "pctrl.py").write_text(CONTROLLER)
+    file = _write(
+        lab,
+        'base = "paper-cooperative"\ncontroller = "pctrl.py:make"\nduration = 1\n'
+        'plant = "unicycle"\n\n[walker]\nmodel = "mymodel/scene.xml"\n',
+        "sharp.toml",
+    )
+    monkeypatch.chdir(tmp_path)  # neither path is there: both are beside the file
+    assert main(["run", "lab/sharp.toml", "--no-record", "--out", "runs/sharp"]) == 0
+    saved = json.loads((tmp_path / "runs" / "sharp" / "scenario.json").read_text())["scenario"]
+    assert saved["controller"] == f"{lab / 'pctrl.py'}:make"
+    assert saved["walker"]["model"] == str(lab / "mymodel" / "scene.xml")
+    assert (
+        json.loads((tmp_path / "runs" / "sharp" / "metrics.json").read_text())["brake_energy_J"]
+        > 0.0
+    )  # the file's controller braked
+    # The run folder runs again from another folder; the file shows and loads back from there.
+    monkeypatch.chdir(elsewhere)
+    assert main(["run", "../runs/sharp", "--no-record", "--out", "again"]) == 0
+    assert _metrics(tmp_path / "runs" / "sharp") == _metrics(elsewhere / "again")
+    capsys.readouterr()
+    assert main(["show", str(file)]) == 0
+    shown = _write(elsewhere, capsys.readouterr().out, "shown.toml")
+    assert f'controller = "{lab / "pctrl.py"}:make"' in shown.read_text()
+    assert scenarios.load(shown) == scenarios.load(file)
+    # A missing file's error says where it was looked for.
+    _write(lab, 'base = "paper-cooperative"\ncontroller = "gone.py:make"\n', "gone.toml")
+    _write(lab, 'base = "paper-cooperative"\n[walker]\nmodel = "gone.xml"\n', "nomodel.toml")
+    assert main(["run", str(lab / "gone.toml")]) == 2
+    assert f"controller file '{lab / 'gone.py'}' does not exist" in capsys.readouterr().err
+    assert main(["show", str(lab / "nomodel.toml")]) == 2
+    assert f"no MJCF file '{lab / 'gone.xml'}'" in capsys.readouterr().err
+
+
+def test_each_file_of_a_base_chain_takes_its_paths_from_its_own_folder(
+    lab: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A base's controller from the base's folder, the file's model from the file's; --set and
+    Python from the current folder; module and built-in names as they are."""
+    (lab / "pctrl.py").write_text(CONTROLLER)
+    _write(lab, 'base = "paper-cooperative"\ncontroller = "pctrl.py:make"\n', "steady.toml")
+    other = tmp_path / "other"
+    _model_copy(other / "mymodel")
+    _write(other, 'base = "steady"\n[walker]\nmodel = "mymodel/scene.xml"\n', "c.toml")
+    scenarios.add_folder(lab)
+    monkeypatch.chdir(tmp_path)
+    loaded = scenarios.load("other/c.toml")
+    assert loaded.controller == f"{lab / 'pctrl.py'}:make"
+    assert loaded.walker.model == str(other / "mymodel" / "scene.xml")
+    _model_copy(tmp_path / "cwd-model")
+    changed = scenarios.with_overrides(loaded, ["walker.model=cwd-model/scene.xml"])
+    assert changed.walker.model == str(tmp_path / "cwd-model" / "scene.xml")
+    for name in ("json:dumps", "bangbang", "friwalk_mj.controllers.interface:Released"):
+        _write(other, f'base = "steady"\ncontroller = "{name}"\n', "named.toml")
+        assert scenarios.load(other / "named.toml").controller == name
+    _write(other, 'base = "steady"\n[walker]\nmodel = "friwalk"\n', "packaged.toml")
+    assert scenarios.load(other / "packaged.toml").walker.model == "friwalk"
 
 
 # ---------------------------------------------------------------------------------------------
