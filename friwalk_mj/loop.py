@@ -380,14 +380,15 @@ class LoopRun:
             p_end, l_end, _ = path.frenet(pose.x, pose.y, pose.theta, self._length)
             if p_end < 0.0:
                 self._short_of_end = True
-            elif (
-                self._short_of_end
-                and abs(l_end) <= loop.goal_tolerance
-                and s_metric >= self._length - loop.goal_tolerance  # walked, not drifted back
-            ):
-                self.completion_time = truth.t
-                self.done = True
-                return
+            elif self._short_of_end:  # the tick it crosses: within the tolerance, or a miss
+                self._short_of_end = False  # (another try only after coming back short of it)
+                if (
+                    abs(l_end) <= loop.goal_tolerance
+                    and s_metric >= self._length - loop.goal_tolerance  # walked, not drifted
+                ):
+                    self.completion_time = truth.t
+                    self.done = True
+                    return
         if integrate:
             loop.plant.advance(loop.substeps)
         self.done = self._ticks_left <= 0

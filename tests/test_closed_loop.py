@@ -243,6 +243,28 @@ def test_a_walker_pulled_back_across_the_end_line_has_not_completed() -> None:
     assert not result.metrics["completed"]
 
 
+def test_a_walker_that_crosses_the_end_line_wide_of_the_goal_has_missed_it() -> None:
+    """A corner-cutting person on a short last leg crosses the end's normal line 0.18 m wide of
+    the end point (tolerance 0.1 m) and walks on along the leg's extension; drifting within 0.1 m
+    of the extended centre line later, 2.5 m beyond the end, it "completed" at 16.8 s before."""
+    base = scenarios.get("paper-cooperative")
+    scenario = dataclasses.replace(
+        base,
+        plant="unicycle",
+        path=PathSpec(((0.0, 0.0), (5.0, 0.0), (5.0, 1.2)), corner_radius=1.0),
+        initial_pose=(0.0, -0.8, 0.0),
+        goal_tolerance=0.1,
+        person=dataclasses.replace(base.person, kind="corner_cutting", lookahead=2.0),
+        duration=20.0,
+    )
+    result = simulate(scenario)
+    y, x = result.series["y"], result.series["x"]
+    crossing = int(np.argmax(y > 1.2))
+    assert crossing > 0 and abs(x[crossing] - 5.0) > 0.1  # wide of the goal at the line
+    assert y[-1] > 1.2 + 2.5 and abs(x[-1] - 5.0) < 0.1  # on the extension, within 0.1 m of it
+    assert not result.metrics["completed"]
+
+
 @pytest.mark.parametrize(
     ("first", "later", "message"),
     [
