@@ -337,7 +337,7 @@ class LoopRun:
             p=p,
             l=l,
             theta_tilde=th,
-            V=0.5 * (l * l + th * th),
+            V=0.5 * (p * p + l * l + th * th),  # p is 0 but beyond an end of the path
             est_wheel_speed_left=est.wheel_speed_left,
             est_wheel_speed_right=est.wheel_speed_right,
             est_tau_h_left=est.tau_h_left,

@@ -155,7 +155,8 @@ class MetricsAccumulator:
             return
         self.n += n
         w_l, w_r = block["wheel_speed_left"], block["wheel_speed_right"]
-        abs_l = np.abs(block["l"])
+        # The distance to the path: abs(l) along it, to the end point beyond an end.
+        abs_l = np.hypot(block["p"], block["l"])
         self._sum_abs_l += float(abs_l.sum())
         self._max_abs_l = max(self._max_abs_l, float(abs_l.max()))
         self._max_slip = max(self._max_slip, float(np.abs(block["lateral_slip"]).max()))

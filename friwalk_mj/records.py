@@ -60,13 +60,16 @@ class TickRecord(NamedTuple):
     s: float
     """Arc length of the path point closest to the walker [m]."""
     p: float
-    """Along-track error at that point [m]."""
+    """Along-track error at that point [m]: 0 along the path, and beyond one of its ends how far
+    beyond (> 0 past the end, < 0 before the start)."""
     l: float
-    """Lateral error at that point, > 0 left of the path [m]."""
+    """Lateral error at that point, > 0 left of the path [m] (beyond an end, from the end's
+    tangent line)."""
     theta_tilde: float
     """Heading error at that point, wrapped to (-pi, pi] [rad]."""
     V: float
-    """Comfort function (l^2 + theta_tilde^2) / 2 at that point."""
+    """Comfort function (p^2 + l^2 + theta_tilde^2) / 2 at that point: (l^2 + theta_tilde^2) / 2
+    along the path; beyond an end the distance to the end point takes the place of l."""
     est_wheel_speed_left: float
     """The estimator's left wheel speed [rad/s]."""
     est_wheel_speed_right: float

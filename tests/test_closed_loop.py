@@ -243,6 +243,24 @@ def test_a_walker_pulled_back_across_the_end_line_has_not_completed() -> None:
     assert not result.metrics["completed"]
 
 
+def test_beyond_the_ends_of_the_path_the_error_is_the_distance_to_the_end_point() -> None:
+    """A walker 20 m before the start, or past the end walking away along the last leg's
+    extension, is that far off the path: the metrics read abs(l) to the extended line there
+    (0.09 m and 0.02 m before)."""
+    base = dataclasses.replace(scenarios.get("paper-cooperative"), plant="unicycle")
+    before = simulate(dataclasses.replace(base, initial_pose=(-20.0, 0.0, 0.0)))
+    assert before.metrics["max_abs_lateral_error_m"] == pytest.approx(20.0)
+    assert before.metrics["on_path_from_s"] > 30.0  # 20 m at the person's 0.6 m/s
+    assert before.series["p"][0] == pytest.approx(-20.0) and before.series["s"][0] == 0.0
+    past = simulate(dataclasses.replace(base, initial_pose=(20.0, 20.0, math.pi), duration=60.0))
+    s, x, y = past.series["s"], past.series["x"], past.series["y"]
+    end = scenarios.get("paper-cooperative").path.build().end
+    assert s[-1] == pytest.approx(s.max()) and not past.metrics["completed"]
+    away = math.hypot(x[-1] - end[0], y[-1] - end[1])
+    assert away > 10.0 and past.metrics["max_abs_lateral_error_m"] >= away - 1e-9
+    assert past.metrics["tunnel_fraction"] < 0.1
+
+
 def test_a_walker_that_crosses_the_end_line_wide_of_the_goal_has_missed_it() -> None:
     """A corner-cutting person on a short last leg crosses the end's normal line 0.18 m wide of
     the end point (tolerance 0.1 m) and walks on along the leg's extension; drifting within 0.1 m
