@@ -244,7 +244,9 @@ class LoopRun:
         path = loop.path
         self._length = path.length
         self._near_end = self._length - 2.0 * loop.goal_tolerance
-        self._ticks_left = math.ceil(loop.duration / loop.dt - 1e-9)
+        self._ticks = self._ticks_left = math.ceil(loop.duration / loop.dt - 1e-9)
+        rate = round(1.0 / loop.dt)
+        self._rate = rate if abs(rate * loop.dt - 1.0) < 1e-12 else 0
         self.done = self._ticks_left <= 0
         self._metrics = MetricsAccumulator(loop.dt, loop.T_d)
         self._buffer = _Buffer(keep_series, self._ticks_left)
@@ -272,9 +274,20 @@ class LoopRun:
     def read_truth(self, truth: GroundTruth | None = None) -> GroundTruth:
         """The plant's state at the start of the tick (what the person sees and the tick
         records): its ``truth()``, or ``truth`` when given (a batched engine computes many
-        plants' at once)."""
-        self._truth = truth = self.loop.plant.truth() if truth is None else truth
+        plants' at once), at the tick's time k dt.
+
+        The time is the tick's, k dt, not the plant's clock: that is a sum of k substeps (10 s
+        read 9.999999999999831 after 1000 ticks of the ideal plant), which would start a fault
+        or a controller's ``obs.t >= 10`` one tick late."""
+        if truth is None:
+            truth = self.loop.plant.truth()
+        self._truth = truth = truth._replace(t=self._time(self._ticks - self._ticks_left))
         return truth
+
+    def _time(self, k: int) -> float:
+        """Tick ``k``'s time k dt, as k / (1 / dt) when that is a whole rate (0.35, not the
+        0.35000000000000003 of 35 * 0.01)."""
+        return k / self._rate if self._rate else k * self.loop.dt
 
     def apply_push(self, push: HandleForces) -> None:
         """The person's push ``push`` on the truth of :meth:`read_truth`, through the faults,

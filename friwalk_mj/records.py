@@ -22,7 +22,7 @@ class TickRecord(NamedTuple):
     """
 
     t: float
-    """Simulated time [s]."""
+    """Simulated time of the tick, k dt [s]."""
     x: float
     """Position of the rear-axle mid-point, world x [m] (truth)."""
     y: float

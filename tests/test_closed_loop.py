@@ -312,3 +312,18 @@ def test_a_diagnostic_that_changes_after_the_first_tick_fails_the_run_naming_it(
         simulate(scenario)
     assert caught.value.status == "failed"
     assert caught.value.result.metrics["sim_time_s"] == pytest.approx(0.5, abs=0.011)
+
+
+@pytest.mark.parametrize("plant", ["unicycle", "mujoco"])
+def test_a_tick_happens_at_k_dt_so_a_fault_starts_on_its_tick(plant: str) -> None:
+    """The plants' clocks are sums of substeps (the ideal plant's read 9.999999999999831 at
+    tick 1000); a fault from 5 s started at 5.01 s on it."""
+    base = scenarios.get("paper-cooperative")
+    scenario = scenarios.with_overrides(
+        base,
+        [f"plant={plant}", "duration=5.2", "faults.brake.kind=stuck", "faults.brake.start=5"],
+    )
+    result = simulate(scenario)
+    t = result.series["t"]
+    assert np.array_equal(t, np.arange(len(t)) / 100.0)  # 0.35, not 35 * 0.01
+    assert result.metrics["faults"]["brake"]["injected_from_s"] == 5.0
