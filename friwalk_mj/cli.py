@@ -29,6 +29,9 @@ from friwalk_mj.scenarios.scenario import PLANTS
 EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+# A run whose rear wheels slid in this share of its ticks or more says so (a wheel that skids
+# for a moment when a brake bites is routine; a tenth of the walk is a different walk).
+SLIDING_NOTE = 0.1
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -318,6 +321,13 @@ def _cmd_run(args: argparse.Namespace, stop: _StopRequest) -> int:
         f"brake active {100 * m['brake_active_fraction']:.0f} %, "
         f"{m['sim_time_s']:.1f} s simulated at {m['realtime_factor']:.0f}x real time"
     )
+    sliding = m["rear_wheel_sliding_fraction"]
+    if sliding >= SLIDING_NOTE:
+        print(
+            f"note: a rear wheel slid over the floor in {100 * sliding:.0f} % of the ticks: the "
+            "walk left the rolling-without-slip the ideal plant and the estimators assume "
+            "(docs/fidelity.md, 5c)"
+        )
     print(f"outputs in {out}/")
     return 0
 

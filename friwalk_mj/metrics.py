@@ -25,6 +25,11 @@ JERK_WINDOW = 0.1
 # separate brake pulses a quarter of a second apart (and estimator noise makes such pulses).
 INTERVENTION_GAP = 0.25
 
+# A rear wheel's contact moving faster than this over the floor slides [m/s]: a rolling
+# contact's creep in MuJoCo is 0.4 mm/s (median; at most 5 mm/s in paper-cooperative), and
+# 5 cm/s is a rim a twentieth slower than the walker at 1 m/s.
+SLIDING_SPEED = 0.05
+
 # The walker counts as on the path from the first tick within this lateral distance of it [m]:
 # a window that starts where the walker reached the path, the same definition for every
 # controller (the league compares tracking from there on).
@@ -70,6 +75,7 @@ class Metrics(TypedDict):
     wheel_speed_rmse_rad_s: float
     human_torque_rmse_Nm: float
     max_lateral_slip_m_s: float
+    rear_wheel_sliding_fraction: float
     sim_time_s: float
     wall_time_s: float
     realtime_factor: float | None
@@ -128,6 +134,7 @@ class MetricsAccumulator:
         self._gap_ticks = max(1, round(INTERVENTION_GAP / dt))
         self.n = 0
         self._sum_abs_l = self._max_abs_l = self._max_slip = 0.0
+        self._sliding = 0
         self._brake_energy = self._human_work = 0.0
         self._active = self._infeasible = self._degraded = 0
         self._episodes = self._since_active = self._run = self._longest = 0
@@ -160,6 +167,8 @@ class MetricsAccumulator:
         self._sum_abs_l += float(abs_l.sum())
         self._max_abs_l = max(self._max_abs_l, float(abs_l.max()))
         self._max_slip = max(self._max_slip, float(np.abs(block["lateral_slip"]).max()))
+        sliding = np.maximum(np.abs(block["slip_left"]), np.abs(block["slip_right"]))
+        self._sliding += int(np.count_nonzero(sliding > SLIDING_SPEED))
         brake_power = -(block["tau_b_left"] * w_l + block["tau_b_right"] * w_r)
         human_power = block["tau_h_left"] * w_l + block["tau_h_right"] * w_r
         self._brake_energy += float(brake_power.sum())
@@ -293,6 +302,7 @@ class MetricsAccumulator:
             wheel_speed_rmse_rad_s=float(np.sqrt(self._speed_sq / rmse_n)) if n else 0.0,
             human_torque_rmse_Nm=float(np.sqrt(self._torque_sq / rmse_n)) if n else 0.0,
             max_lateral_slip_m_s=self._max_slip,
+            rear_wheel_sliding_fraction=self._sliding / n if n else 0.0,
             sim_time_s=sim_time,
             wall_time_s=wall_time,
             realtime_factor=sim_time / wall_time if wall_time > 0 else None,

@@ -46,6 +46,18 @@ def test_energy_work_and_interventions() -> None:
     assert m["fraction_V_below_Td"] == 1.0
 
 
+def test_the_sliding_share_counts_ticks_with_a_rear_wheel_over_5_cm_per_s() -> None:
+    slip = np.zeros(100)
+    slip[:30] = 0.004  # a rolling contact's creep
+    slip[30:40] = -0.2  # sliding backwards counts too
+    right = np.zeros(100)
+    right[35:50] = 0.06
+    m = compute_metrics(
+        _series(100, slip_left=slip, slip_right=right), 0.01, 0.5, None, wall_time=0.1
+    )
+    assert m["rear_wheel_sliding_fraction"] == pytest.approx(0.20)  # ticks 30-49
+
+
 def _braking(mask: np.ndarray) -> dict[str, np.ndarray]:
     return _series(len(mask), level_left=mask.astype(float))
 

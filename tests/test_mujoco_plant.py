@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import xml.etree.ElementTree as ET
 
@@ -462,3 +463,28 @@ def test_the_rear_load_sensors_are_the_sum_of_the_wheels_contact_normal_forces(
         assert (truth.rear_load_left, truth.rear_load_right) == (loads[0], loads[1])
         seen.add(round(loads[0] - loads[1]))
     assert len(seen) > 10  # the loads moved
+
+
+def test_unbraked_rear_wheels_roll_below_and_slide_above_the_traction_limit(
+    capsys: pytest.CaptureFixture[str], tmp_path
+) -> None:
+    """Hub damping needs b_w v / r^2 of traction per rear wheel, the push at handle height
+    unloads them: v* = mu m g (L - a) r^2 / (2 b_w (L + mu h)) = 1.22 m/s (docs/fidelity.md,
+    5c). The run says when its wheels slid for a tenth of it or more."""
+    from friwalk_mj.cli import main
+
+    straight = [
+        "--set", "controller=none", "--set", "path.pieces=[{length=25.0}]",
+        "--set", "person.disturbance_amplitude=0", "--set", "duration=8", "--no-record",
+    ]  # fmt: skip
+    fractions = {}
+    for v_d in (1.0, 1.4):
+        out = tmp_path / str(v_d)
+        assert main(["run", "paper-cooperative", f"--set=person.gains.v_d={v_d}", *straight,
+                     "--out", str(out)]) == 0  # fmt: skip
+        printed = capsys.readouterr().out
+        metrics = json.loads((out / "metrics.json").read_text())
+        fractions[v_d] = metrics["rear_wheel_sliding_fraction"]
+        assert ("note: a rear wheel slid" in printed) == (fractions[v_d] >= 0.1)
+    assert fractions[1.0] == 0.0
+    assert fractions[1.4] > 0.5
