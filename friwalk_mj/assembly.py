@@ -25,7 +25,7 @@ from friwalk_mj.controllers.interface import (
 from friwalk_mj.controllers.validation import InvalidParameter
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.loop import BlockSink, ClosedLoop, RunResult
-from friwalk_mj.model import ModelError, physics_step, walker_params
+from friwalk_mj.model import ModelError, physics_step, standing_tip_angle, walker_params
 from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person, SampledPerson, sample_person
 from friwalk_mj.plant import Plant, Pose, substeps
@@ -50,6 +50,9 @@ def make_plant(scenario: Scenario) -> Plant:
         return MujocoPlant(brake=brake, walker=scenario.walker)
     from friwalk_mj.unicycle import UnicyclePlant
 
+    # A walker that cannot stand on its wheels (its centre of mass outside them) is refused on
+    # both plants, though the ideal one would run it (it cannot tip).
+    standing_tip_angle(scenario.walker)
     nominal = scenario.walker.nominal
     return UnicyclePlant(
         walker_params(nominal), physics_step(nominal.scene), brake=brake, walker=scenario.walker

@@ -395,6 +395,14 @@ def walker_params(walker: WalkerSpec = WalkerSpec()) -> WalkerParams:  # noqa: B
     return walker_params_from_model(load_model(walker.scene, walker))
 
 
+@functools.lru_cache(maxsize=32)
+def standing_tip_angle(walker: WalkerSpec = WalkerSpec()) -> float:  # noqa: B008 - frozen
+    """:func:`tip_over_angle` of ``walker``'s MJCF compiled with its payload, floor and slope,
+    as ``MujocoPlant`` stands it [rad]; ModelError when its centre of mass is outside its
+    wheels. The ideal plant, which cannot tip, is refused such a walker by it too."""
+    return tip_over_angle(load_model(walker.scene, walker))
+
+
 @functools.lru_cache(maxsize=8)
 def physics_step(scene: Path | str = SCENE_XML) -> float:
     """The MJCF's integration step ``option.timestep`` [s], the one both plants integrate with."""

@@ -75,6 +75,10 @@ def _setup_errors(tmp_path: Path) -> dict[str, tuple[list[str], list[str]]]:
             ["plant=mujoco", *TIPPING],
             ["walker.payload_mass=10.0", "walker.payload_x=-0.3", "support polygon"],
         ),
+        "walker tips over on the ideal plant": (
+            TIPPING,
+            ["walker.payload_mass=10.0", "walker.payload_x=-0.3", "support polygon"],
+        ),
         "control period": (["control_period=0.003"], ["control_period", "physics step"]),
         "batch_from": (
             [
@@ -111,7 +115,14 @@ def _setup_errors(tmp_path: Path) -> dict[str, tuple[list[str], list[str]]]:
     }
 
 
-CASES = ["factory raises", "walker tips over", "control period", "batch_from", "no step"]
+CASES = [
+    "factory raises",
+    "walker tips over",
+    "walker tips over on the ideal plant",
+    "control period",
+    "batch_from",
+    "no step",
+]
 
 
 @pytest.mark.parametrize("case", CASES)
