@@ -107,6 +107,25 @@ def boolean(where: str, name: str, value: Any) -> bool:
     return value
 
 
+def free_params(where: str, name: str, value: Any) -> dict[str, float | str | bool]:
+    """A user's piece's own parameters: a copy of a mapping of text names to finite numbers,
+    text or booleans (what a scenario file, ``--set`` and the run's scenario.json carry; JSON
+    has no nan or inf, so scenario.json could not give them back)."""
+    label = _label(where, name)
+    if not isinstance(value, dict) or not all(
+        isinstance(k, str) and isinstance(v, int | float | str | bool) for k, v in value.items()
+    ):
+        raise InvalidParameter(
+            f"{label} must map names to numbers, text or booleans, got {value!r}"
+        )
+    for key, item in value.items():
+        if isinstance(item, float) and not math.isfinite(item):
+            raise InvalidParameter(
+                f"{label}.{key} must be a finite number (or text, or true/false), got {item!r}"
+            )
+    return dict(value)
+
+
 def one_of(where: str, name: str, value: Any, allowed: Iterable[str]) -> str:
     """One of the ``allowed`` strings."""
     options = tuple(allowed)

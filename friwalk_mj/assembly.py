@@ -28,6 +28,7 @@ from friwalk_mj.loop import BlockSink, ClosedLoop, RunResult
 from friwalk_mj.model import ModelError, physics_step, standing_tip_angle, walker_params
 from friwalk_mj.onboard import Onboard
 from friwalk_mj.people import Person, SampledPerson, sample_person
+from friwalk_mj.people.own import OwnPerson, PersonContext, PersonModel
 from friwalk_mj.plant import Plant, Pose, substeps
 from friwalk_mj.plugins import resolve
 from friwalk_mj.scenarios.scenario import Scenario, ScenarioError
@@ -194,15 +195,18 @@ def make_loop(scenario: Scenario, *, plant: Plant | None = None) -> ClosedLoop:
     estimator = make_estimator(scenario.estimator, nominal, dt, sensors.estimator_params(), brake)
     onboard = Onboard(context, estimator, scenario.monitor, controller)
     # The person feels the real walker (payload included), which the plant reports.
-    person = Person(
-        scenario.person,
-        path,
-        plant.params,
-        dt,
-        person_rng,
-        s0=path.project_start(x0, y0),
-        slope=scenario.walker.slope,
-    )
+    person: PersonModel
+    s0, slope = path.project_start(x0, y0), scenario.walker.slope
+    if scenario.person.is_own:
+        kind = scenario.person.kind
+        person = OwnPerson(
+            PersonContext(
+                kind, path, plant.params, dt, person_rng, s0, slope, scenario.person,
+                dict(scenario.person.params),
+            )
+        )  # fmt: skip
+    else:
+        person = Person(scenario.person, path, plant.params, dt, person_rng, s0=s0, slope=slope)
     return ClosedLoop(
         plant=plant,
         person=person,

@@ -27,7 +27,7 @@ from friwalk_mj.controllers.walker import handle_forces_to_wheel_torques
 from friwalk_mj.faults import FaultInjector
 from friwalk_mj.metrics import Metrics, MetricsAccumulator
 from friwalk_mj.onboard import Onboard
-from friwalk_mj.people import Person
+from friwalk_mj.people.own import PersonModel
 from friwalk_mj.plant import GroundTruth, HandleForces, Plant, Pose, substeps
 from friwalk_mj.records import DIAGNOSTIC_PREFIX, SERIES_KEYS, TickRecord
 from friwalk_mj.sensors import Measurement, Sensors
@@ -159,7 +159,7 @@ class ClosedLoop:
         self,
         *,
         plant: Plant,
-        person: Person,
+        person: PersonModel,
         sensors: Sensors,
         faults: FaultInjector,
         onboard: Onboard,

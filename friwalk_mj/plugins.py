@@ -1,4 +1,5 @@
-"""Controllers by name: the built-ins, and a user's own from a module or a file.
+"""Pieces by name: the built-in controllers, and a user's own controller or person from a
+module or a file.
 
 A scenario's ``controller`` is ``paper``, ``bangbang``, ``none``, or a factory given as
 ``package.module:factory`` (importable) or ``path/to/file.py:factory``. A relative file path
@@ -10,7 +11,8 @@ with ``step(obs)``. A file is executed once per process while it stays the same,
 its content changes (an edited controller runs its new code in the same Python session; the
 modules it imports are not reloaded). Because a controller is named, not pickled, the same
 scenario runs the same controller in worker processes and on a Dask cluster (where the module
-or file must exist too).
+or file must exist too). A person of one's own is named the same way, in ``person.kind``
+(:func:`load_factory`; ``friwalk_mj.people.own``).
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ import importlib.util
 import os
 import re
 import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from friwalk_mj.controllers.bangbang import BangBangController
 from friwalk_mj.controllers.guidance import PaperController
@@ -43,16 +46,26 @@ _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _SOURCE_HASH = "__friwalk_source_hash__"
 
 
-def check_name(spec: str) -> str:
-    """``spec`` if it has the form of a controller name (no import), else InvalidParameter."""
+def is_factory_name(spec: object) -> bool:
+    """Whether ``spec`` has the form of a factory's name, ``package.module:factory`` or
+    ``path/to/file.py:factory`` (no import)."""
     if not isinstance(spec, str):
-        raise InvalidParameter(f"controller must be a name, got {spec!r}")
-    if spec in BUILTIN_CONTROLLERS:
-        return spec
+        return False
     target, sep, attr = spec.rpartition(":")
-    if not sep or not target or not _NAME.fullmatch(attr):
+    return bool(sep and target and _NAME.fullmatch(attr))
+
+
+def check_name(
+    spec: str, what: str = "controller", builtins: Iterable[str] = tuple(BUILTIN_CONTROLLERS)
+) -> str:
+    """``spec`` if it is one of the ``builtins`` names or has the form of a factory's name (no
+    import), else InvalidParameter naming ``what`` and what is allowed."""
+    names = tuple(builtins)
+    if not isinstance(spec, str):
+        raise InvalidParameter(f"{what} must be a name, got {spec!r}")
+    if spec not in names and not is_factory_name(spec):
         raise InvalidParameter(
-            f"controller must be one of {', '.join(BUILTIN_CONTROLLERS)}, "
+            f"{what} must be one of {', '.join(names)}, "
             f"package.module:factory or path/to/file.py:factory; got {spec!r}"
         )
     return spec
@@ -80,47 +93,58 @@ def resolve(spec: str) -> ControllerFactory:
     check_name(spec)
     if spec in BUILTIN_CONTROLLERS:
         return BUILTIN_CONTROLLERS[spec]
+    return load_factory(spec, "controller")
+
+
+def load_factory(spec: str, what: str) -> Callable[..., Any]:
+    """The factory a user's ``package.module:factory`` or ``path/to/file.py:factory`` names
+    (imported on first use; a file again once its content changes).
+
+    Raises:
+        InvalidParameter: a module or file that does not import, or a factory that is missing
+            or not callable, naming ``what`` (``controller``, ``person``) and saying which.
+    """
     target, _, attr = spec.rpartition(":")
-    module = _load_file(target) if target.endswith(".py") else _import(target)
+    module = _load_file(target, what) if target.endswith(".py") else _import(target, what)
     factory = getattr(module, attr, None)
     if factory is None:
-        raise InvalidParameter(f"controller {spec!r}: {target} has no {attr!r}")
+        raise InvalidParameter(f"{what} {spec!r}: {target} has no {attr!r}")
     if not callable(factory):
-        raise InvalidParameter(f"controller {spec!r}: {attr!r} is not callable")
-    return factory
+        raise InvalidParameter(f"{what} {spec!r}: {attr!r} is not callable")
+    return cast(Callable[..., Any], factory)
 
 
-def _import(name: str) -> Any:
+def _import(name: str, what: str) -> Any:
     try:
         return importlib.import_module(name)
     except Exception as error:
         raise InvalidParameter(
-            f"controller module {name!r} does not import: {type(error).__name__}: {error}"
+            f"{what} module {name!r} does not import: {type(error).__name__}: {error}"
         ) from None
 
 
-def _load_file(path: str) -> Any:
+def _load_file(path: str, what: str) -> Any:
     where = from_folder(path)
     file = Path(where).resolve()
     named = repr(path) if where == path else f"{path!r} at {where}"
     if not file.is_file():
-        raise InvalidParameter(f"controller file {named} does not exist")
+        raise InvalidParameter(f"{what} file {named} does not exist")
     try:
         source = file.read_bytes()
     except OSError as error:
         raise InvalidParameter(
-            f"controller file {named} cannot be read ({error.strerror or error})"
+            f"{what} file {named} cannot be read ({error.strerror or error})"
         ) from None
     # One module per file, named after its absolute path, so two files never collide; it is
     # executed again only when the file's content has changed since (the hash says).
-    name = "friwalk_controller_" + hashlib.blake2b(str(file).encode(), digest_size=6).hexdigest()
+    name = "friwalk_plugin_" + hashlib.blake2b(str(file).encode(), digest_size=6).hexdigest()
     digest = hashlib.blake2b(source).hexdigest()
     loaded = sys.modules.get(name)
     if loaded is not None and getattr(loaded, _SOURCE_HASH, None) == digest:
         return loaded
     spec = importlib.util.spec_from_file_location(name, file)
     if spec is None or spec.loader is None:
-        raise InvalidParameter(f"controller file {named} is not a Python module")
+        raise InvalidParameter(f"{what} file {named} is not a Python module")
     module = importlib.util.module_from_spec(spec)
     setattr(module, _SOURCE_HASH, digest)
     sys.modules[name] = module  # while it runs too: a dataclass in it looks its module up
@@ -134,6 +158,6 @@ def _load_file(path: str) -> Any:
         else:
             sys.modules[name] = loaded
         raise InvalidParameter(
-            f"controller file {named} does not run: {type(error).__name__}: {error}"
+            f"{what} file {named} does not run: {type(error).__name__}: {error}"
         ) from None
     return module

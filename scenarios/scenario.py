@@ -10,7 +10,6 @@ that names it. Dotted overrides (``--set guidance.T_d=0.02``) are in
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from friwalk_mj.controllers.monitor import MonitorParams
 from friwalk_mj.controllers.path import Path
 from friwalk_mj.controllers.validation import (
     InvalidParameter,
+    free_params,
     in_range,
     integer,
     number,
@@ -306,22 +306,11 @@ class Scenario:
             raise ScenarioError(str(error)) from None
         # A controller file as an absolute path: the run is the same wherever it is run again.
         object.__setattr__(self, "controller", absolute(self.controller))
-        params = self.controller_params
-        if not isinstance(params, dict) or not all(
-            isinstance(k, str) and isinstance(v, int | float | str | bool)
-            for k, v in params.items()
-        ):
-            raise ScenarioError(
-                f"controller_params must map names to numbers, text or booleans, got {params!r}"
-            )
-        for key, value in params.items():
-            # JSON has no nan or inf: the run's scenario.json could not give them back.
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ScenarioError(
-                    f"controller_params.{key} must be a finite number (or text, or true/false), "
-                    f"got {value!r}"
-                )
-        object.__setattr__(self, "controller_params", dict(params))  # the scenario's own copy
+        try:  # the scenario's own copy
+            params = free_params("", "controller_params", self.controller_params)
+        except InvalidParameter as error:
+            raise ScenarioError(str(error)) from None
+        object.__setattr__(self, "controller_params", params)
         one_of("", "plant", self.plant, PLANTS)
         one_of("", "estimator", self.estimator, ESTIMATORS)
         pose = self.initial_pose

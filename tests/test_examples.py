@@ -42,6 +42,7 @@ def test_every_example_is_tested_here() -> None:
         "plot_run.py",
         "sweep_scenario_file.py",
         "my_controller.py",  # run by tests/test_controllers.py and tests/test_sweep.py
+        "my_person.py",
         "train_brake_policy.py",  # run by tests/test_envs.py
         "train_sb3.py",  # needs Stable-Baselines3, which is not a dependency: not run
     }
@@ -132,3 +133,36 @@ def test_the_user_study_runs_and_reports_its_people(tmp_path: Path) -> None:
     assert (out / "cohort.png").stat().st_size > 10_000
     readme = (EXAMPLES / "user_study" / "README.md").read_text()
     assert all(name in readme for name in names)
+
+
+def test_my_person_walks_from_the_command_line_python_and_a_sweep_on_two_workers(
+    tmp_path: Path,
+) -> None:
+    person = f"person.kind={EXAMPLES / 'my_person.py'}:make"
+    short = ["--set", person, "--set", "plant=unicycle", "--set", "duration=40"]
+    out = tmp_path / "run"
+    _run([*FRIWALK, "run", "paper-cooperative", *short, "--no-record", "--out", str(out)], tmp_path)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["completed"] and metrics["mean_abs_lateral_error_m"] < 0.3
+    # From Python, the same scenario is the same run.
+    scenario = scenarios.with_overrides(scenarios.get("paper-cooperative"), short[1::2])
+    assert scenario.person.kind == f"{EXAMPLES / 'my_person.py'}:make"
+    again = friwalk_mj.run(scenario, tmp_path / "python", record=False)
+    assert again.metrics["brake_energy_J"] == metrics["brake_energy_J"]
+    # A sweep over its own parameter, on two worker processes and batched, alike.
+    grid = ["--grid", "person.params.lookahead=0.5,2.0", "--seeds", "2"]
+    tables = []
+    for extra in (["--workers", "2"], ["--workers", "1", "--batch", "4"]):
+        folder = tmp_path / f"sweep{len(tables)}"
+        _run([*FRIWALK, "sweep", "paper-cooperative", *short, *grid, *extra, "--out",
+              str(folder)], tmp_path)  # fmt: skip
+        tables.append((folder / "results.csv").read_text())
+    assert tables[0] == tables[1] and tables[0].count("finished") == 4
+    # A misspelt parameter is an error before anything runs.
+    bad = subprocess.run(
+        [*FRIWALK, "run", "paper-cooperative", *short, "--set", "person.params.lookahed=2",
+         "--out", str(tmp_path / "bad")],
+        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "['lookahed']" in bad.stderr
+    assert not (tmp_path / "bad").exists()

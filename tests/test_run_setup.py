@@ -36,7 +36,7 @@ def _forget_controller_files() -> Iterator[None]:
     before = set(sys.modules)
     yield
     for name in set(sys.modules) - before:
-        if name.startswith("friwalk_controller_"):
+        if name.startswith("friwalk_plugin_"):
             del sys.modules[name]
 
 

@@ -104,7 +104,7 @@ class EpisodeFamily:
             )
         person = dataclasses.replace(
             base.person,
-            kind=kind,  # type: ignore[arg-type]
+            kind=kind,
             gains=dataclasses.replace(base.person.gains, v_d=speed),
         )
         return dataclasses.replace(

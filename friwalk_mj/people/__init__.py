@@ -6,9 +6,12 @@
 - ``gait``: the push's oscillation with the steps; ``resistance``: yielding or resisting the
   brakes; ``fatigue``: the force limits' decay;
 - ``episodes``: attention lapses and rests at random times; ``corners``: pure-pursuit steering;
-- ``population``: populations of walker users and the draw of a person from a seed.
+- ``population``: populations of walker users and the draw of a person from a seed;
+- ``own``: a person of your own (``person.kind = "path/to/file.py:factory"``), and the
+  interface every person has (:class:`PersonModel`).
 """
 
+from friwalk_mj.people.own import PersonContext, PersonModel
 from friwalk_mj.people.params import PERSON_KINDS, POPULATION_NAMES, PersonKind, PersonParams
 from friwalk_mj.people.person import Person, sample_person
 from friwalk_mj.people.population import POPULATIONS, SampledPerson
@@ -21,7 +24,9 @@ __all__ = [
     "GroundTruth",
     "HandleForces",
     "Person",
+    "PersonContext",
     "PersonKind",
+    "PersonModel",
     "PersonParams",
     "SampledPerson",
     "sample_person",

@@ -18,6 +18,7 @@ from friwalk_mj.controllers.validation import (
     InvalidParameter,
     each,
     finite,
+    free_params,
     in_range,
     non_negative,
     one_of,
@@ -28,6 +29,7 @@ from friwalk_mj.people.corners import MAX_LOOKAHEAD
 from friwalk_mj.people.fatigue import FatigueParams
 from friwalk_mj.people.gait import GaitParams
 from friwalk_mj.people.perception import PerceptionParams
+from friwalk_mj.plugins import absolute, check_name
 
 PersonKind = Literal[
     "cooperative", "uncooperative", "steady", "drifting", "corner_cutting", "stop_and_go"
@@ -79,7 +81,9 @@ class PersonParams:
         kind: ``cooperative``, ``uncooperative``, ``steady``, ``drifting`` (a cooperative
             person whose attention lapses: it stops steering for a few seconds at random times),
             ``corner_cutting`` (steers at a point ahead on the path) or ``stop_and_go`` (stops
-            to rest at random times).
+            to rest at random times); or a person of your own, its factory named as
+            ``package.module:factory`` or ``path/to/file.py:factory``
+            (``friwalk_mj.people.own``).
         gains: the person's own eq. 7 gains and desired speed ``gains.v_d`` [m/s].
         disturbance_amplitude: the cooperative kinds: amplitude of the quadrature sinusoids
             added to the wheel torques [N m].
@@ -105,9 +109,11 @@ class PersonParams:
         population: ``none`` (this person as given) or a population the person is drawn from
             per seed (``older-adults``, ``rollator-users``: ``friwalk_mj.people.population``);
             the draw replaces the fields the population samples.
+        params: a person of your own's parameters (names to numbers, text or booleans), which
+            its factory gets in its context; none for a built-in kind.
     """
 
-    kind: PersonKind = "cooperative"
+    kind: str = "cooperative"
     gains: FollowingGains = field(default_factory=_default_person_gains)
     disturbance_amplitude: float = 0.1
     disturbance_frequency: float = 0.5
@@ -128,9 +134,29 @@ class PersonParams:
     walk_time: float = 15.0
     stop_time: float = 5.0
     population: PopulationName = "none"
+    params: dict[str, float | str | bool] = field(default_factory=dict)
+
+    @property
+    def is_own(self) -> bool:
+        """Whether the person is a user's own (``kind`` names its factory), not a built-in."""
+        return self.kind not in PERSON_KINDS
 
     def __post_init__(self) -> None:
-        one_of("person", "kind", self.kind, PERSON_KINDS)
+        check_name(self.kind, "person.kind", PERSON_KINDS)
+        # A person file as an absolute path: the run is the same wherever it is run again.
+        object.__setattr__(self, "kind", absolute(self.kind))
+        object.__setattr__(self, "params", free_params("person", "params", self.params))
+        if self.params and not self.is_own:
+            raise InvalidParameter(
+                f"person.params are a person of your own's (person.kind = "
+                f"'path/to/file.py:factory'); the {self.kind} person takes the fields of "
+                f"person, got {sorted(self.params)}"
+            )
+        if self.is_own and self.population != "none":
+            raise InvalidParameter(
+                f"person.population draws the built-in people's fields; a person of your own "
+                f"({self.kind}) takes its own person.params, not population {self.population!r}"
+            )
         for name, cls in (
             ("gains", FollowingGains),
             ("perception", PerceptionParams),
