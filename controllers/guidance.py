@@ -49,7 +49,7 @@ from friwalk_mj.controllers.interface import (
     Observation,
 )
 from friwalk_mj.controllers.path import Path
-from friwalk_mj.controllers.validation import InvalidParameter, one_of, positive, within
+from friwalk_mj.controllers.validation import InvalidParameter, one_of, up_to, within
 from friwalk_mj.controllers.walker import WalkerParams, body_velocity
 
 InfeasibilityPolicy = Literal["best_effort", "stop_and_release"]
@@ -59,8 +59,8 @@ POLICIES: tuple[str, ...] = ("best_effort", "stop_and_release")
 # Ranges of GuidanceParams: a T_d of 50 is a tunnel 20 m wide (|l| <= sqrt(2 T_d)), beyond which
 # the guidance never acts; holding and filtering longer than a minute or ten seconds is no
 # guidance a walking person would notice as such.
+MAX_T_D = 50.0
 _LIMITS = {
-    "T_d": (0.0, 50.0, "m^2 ~ rad^2"),
     "gamma": (0.0, 1.0, ""),
     "hold_time": (0.0, 60.0, "s"),
     "release_time": (0.0, 60.0, "s"),
@@ -76,7 +76,10 @@ class GuidanceParams:
     Attributes:
         T_d: comfort threshold on V = (l^2 + theta~^2)/2; full authority at V >= T_d [m^2 ~ rad^2].
         gamma: OCB tie-break for mixed wheel-speed signs, 1 = least left brake, 0 = least right.
-        gains: eq. 7 gains of the guidance law (different from the person's).
+        gains: eq. 7 gains of the guidance law (different from the person's). Their ``k5``,
+            ``k8`` and ``v_d`` shape only the forward input u_f and the speed term of V_d,
+            which brakes that steer do not give: the guidance tracks u_n only, at the speed
+            the person walks, so these three change nothing here.
         policy: when the required torque is infeasible: ``best_effort`` (the paper's: the
             nearest feasible torque) or ``stop_and_release`` (hold both wheels for
             ``hold_time``, then best effort for at least ``release_time``).
@@ -100,7 +103,7 @@ class GuidanceParams:
     thrust_time_constant: float = 0.0
 
     def __post_init__(self) -> None:
-        positive("guidance", "T_d", self.T_d)
+        up_to("guidance", "T_d", self.T_d, MAX_T_D, "m^2 ~ rad^2")
         if not isinstance(self.gains, FollowingGains):
             raise InvalidParameter(
                 f"guidance.gains must be FollowingGains, got {type(self.gains).__name__}"

@@ -101,8 +101,13 @@ def _list_from_text(key: str, text: str, hint: Any) -> Any:
     raise ScenarioError(f"{key} wants a JSON list or a TOML array, such as {example}, got {text!r}")
 
 
-def _free_value(text: str) -> float | str | bool:
-    """A free mapping's value from text: a number or true/false if it reads as one, else text."""
+def _free_value(key: str, text: str) -> float | str | bool:
+    """A free mapping's value from text: a number or true/false if it reads as one, else text;
+    a list or a table is refused, as from a scenario file (it would be taken for text)."""
+    if text.startswith(("[", "{")):
+        raise ScenarioError(
+            f"{key}={text}: a parameter takes a number, text or true/false, not a list or a table"
+        )
     if text.lower() in ("true", "false"):
         return text.lower() == "true"
     for kind in (int, float):
@@ -260,7 +265,7 @@ def _replace_path(obj: Any, parts: list[str], text: str, full_key: str) -> Any:
     if isinstance(current, dict):  # a free mapping (controller_params): any key, any scalar
         if len(parts) != 2 or not parts[1]:
             raise ScenarioError(f"{full_key}: set one of its entries, e.g. {name}.gain=2")
-        new_value = {**current, parts[1]: _free_value(text)}
+        new_value = {**current, parts[1]: _free_value(full_key, text)}
     elif len(parts) == 1:
         if dataclasses.is_dataclass(current):
             raise ScenarioError(f"{full_key} is a group; set one of its fields, e.g. {full_key}.x")

@@ -188,6 +188,13 @@ def test_controller_params_must_be_finite(
         dataclasses.replace(base, controller_params={"gain": float(text)})
 
 
+@pytest.mark.parametrize("key", ["controller_params.gains", "person.params.gains"])
+def test_a_free_parameter_is_no_list_from_set_as_from_a_file(key: str) -> None:
+    """A list from --set was taken for the text '[1,2]'; a scenario file's list is refused."""
+    with pytest.raises(ScenarioError, match=r"=\[1,2\]: a parameter takes a number, text or"):
+        with_overrides(scenarios.get("paper-cooperative"), [f"{key}=[1,2]"])
+
+
 def test_a_run_folder_with_controller_params_runs_again(tmp_path: Path) -> None:
     argv = ["run", "paper-cooperative", "--plant", "unicycle", "--set", "duration=0.1"]
     argv += ["--set", "controller_params.gain=2.5", "--set", "controller_params.mode=fast"]

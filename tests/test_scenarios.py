@@ -61,7 +61,7 @@ def test_overrides_parse_by_field_type() -> None:
         ("guidance.T_d=abc", "guidance.T_d wants a number"),
         ("seed=1.5", "seed wants an integer"),
         ("guidance.policy=stop", "guidance.policy must be one of"),
-        ("guidance.T_d=-1", "T_d must be finite and > 0"),
+        ("guidance.T_d=-1", "T_d must be > 0 and at most 50"),
         ("guidance.gains.k_delta=0.1", "k_delta must lie in"),
         ("guidance=3", "guidance is a group"),
         ("path.waypoints=[[0,0],", "path.waypoints wants a JSON list"),
