@@ -8,6 +8,7 @@ scenario, per-tick series).
 
 from __future__ import annotations
 
+import importlib
 import os
 from typing import TYPE_CHECKING, Any
 
@@ -44,6 +45,18 @@ def load_run(folder: str | os.PathLike[str]) -> RunData:
     from friwalk_mj.run_folder import load_run as _load_run
 
     return _load_run(folder)
+
+
+def __getattr__(name: str) -> Any:
+    """A module of the package on first use (``friwalk_mj.scenarios.get(...)`` after ``import
+    friwalk_mj``), without importing them all at ``import friwalk_mj``."""
+    if not name.startswith("_"):
+        try:
+            return importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"{__name__}.{name}":
+                raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = ["load_run", "run"]

@@ -15,14 +15,6 @@ from pathlib import Path
 from typing import Any
 
 
-def from_folder(path: str, folder: str | os.PathLike[str] | None = None) -> str:
-    """The file ``path`` as an absolute path: a relative one is taken from ``folder`` (the
-    current folder when None), an absolute one is returned as it is."""
-    if os.path.isabs(path):
-        return path
-    return os.path.abspath(os.path.join(os.fspath(folder), path) if folder is not None else path)
-
-
 def jsonable(value: Any) -> Any:
     """``value`` with non-finite floats as None and tuples as lists, recursively."""
     if isinstance(value, dict):

@@ -31,7 +31,6 @@ from friwalk_mj.controllers.bangbang import BangBangController
 from friwalk_mj.controllers.guidance import PaperController
 from friwalk_mj.controllers.interface import ControllerFactory, Released
 from friwalk_mj.controllers.validation import InvalidParameter
-from friwalk_mj.files import from_folder
 
 BUILTIN_CONTROLLERS: dict[str, ControllerFactory] = {
     "paper": PaperController,
@@ -69,6 +68,14 @@ def check_name(
             f"package.module:factory or path/to/file.py:factory; got {spec!r}"
         )
     return spec
+
+
+def from_folder(path: str, folder: str | os.PathLike[str] | None = None) -> str:
+    """The file ``path`` as an absolute path: a relative one is taken from ``folder`` (the
+    current folder when None), an absolute one is returned as it is."""
+    if os.path.isabs(path):
+        return path
+    return os.path.abspath(os.path.join(os.fspath(folder), path) if folder is not None else path)
 
 
 def absolute(spec: str, folder: str | os.PathLike[str] | None = None) -> str:

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from friwalk_mj.controllers.validation import InvalidParameter, in_range, positive
 from friwalk_mj.controllers.walker import GRAVITY, WalkerParams
-from friwalk_mj.files import from_folder
 from friwalk_mj.models import SCENE_XML
+from friwalk_mj.plugins import from_folder
 
 PACKAGED_MODEL = "friwalk"
 """``WalkerSpec.model`` naming the walker shipped with the package (``models/scene.xml``)."""

@@ -146,6 +146,7 @@ def test_the_layer_check_catches_an_upward_import(tmp_path: Path) -> None:
     "imports",
     [
         "import friwalk_mj.scenarios",
+        "import friwalk_mj\nfriwalk_mj.scenarios.get('paper-cooperative')",  # on first use
         "from friwalk_mj.scenarios import get, names, with_overrides, to_dict",
         "import friwalk_mj.people, friwalk_mj.sensors, friwalk_mj.faults, friwalk_mj.walker_spec",
         "import friwalk_mj.controllers.guidance, friwalk_mj.controllers.monitor",
