@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -84,16 +85,20 @@ def synthetic_walk(
     payload: Callable[[float], tuple[float, float]] = lambda t: (0.0, 0.2),
     slope: float = 0.0,
     seed: int = 0,
+    sensor_params: SensorParams = SENSORS,
 ) -> dict[str, np.ndarray]:
     """Truth and the estimator's inputs at t_k = k DT (module docstring).
 
     ``tau`` and ``levels`` give the torques and brake levels held over [t_k, t_(k+1)];
-    ``payload(t)`` the (mass [kg], position [m]) carried from t on.
+    ``payload(t)`` the (mass [kg], position [m]) carried from t on; ``sensor_params`` the
+    sensors' figures (their turn-on biases drawn first from the ``seed``'s generator).
     """
     n_sub = 10
     h = DT / n_sub
     g_force = GRAVITY * math.sin(slope)
-    sensors = Sensors(SENSORS, np.random.default_rng(seed), DT, WalkerSpec(slope=slope).gravity)
+    sensors = Sensors(
+        sensor_params, np.random.default_rng(seed), DT, WalkerSpec(slope=slope).gravity
+    )
     s = np.zeros(7)  # x, y, theta, alpha_l, alpha_r, alpha_l', alpha_r'
     held_levels = (0.0, 0.0)
     rows: dict[str, list] = {k: [] for k in ("t", "tau", "inp", "mass", "x_p", "theta")}
@@ -172,6 +177,7 @@ def test_is_an_estimator_kind_with_validated_design() -> None:
         ("slope_time_constant", -1.0),
         ("slip_false_alarm", 0.0),
         ("slip_hold", math.nan),
+        ("bias_check_time", 0.0),
         ("push_jump_std", math.inf),
     ):
         with pytest.raises(InvalidParameter, match=f"adaptive.{field}"):
@@ -408,6 +414,93 @@ def test_slip_test_flags_a_spinning_wheel_and_releases_after_the_hold() -> None:
     assert est.yaw_residual_std * est._gate * NOMINAL.d == pytest.approx(0.0127, abs=0.0005)
 
 
+def _gyro_biased(
+    name: str, bias: float, seed: int, *overrides: str
+) -> tuple[tuple[float, float, float, int], dict[str, Any]]:
+    """The guided run of ``name`` on the adaptive estimator with a gyro of turn-on bias
+    figure ``bias`` [rad/s]: (the bias drawn, the estimator's gyro bias, its yaw gate, its
+    count of bias corrections), and the metrics with the slip flags (``slip``)."""
+    scenario = scenarios.with_overrides(
+        scenarios.get(name),
+        ("estimator=adaptive", f"seed={seed}", f"sensors.imu_gyro_bias={bias}", *overrides),
+    )
+    loop = make_loop(scenario)
+    result = loop.run()
+    est = loop.onboard.estimator
+    assert isinstance(est, AdaptiveEstimator)
+    gate = est._gate * est.yaw_residual_std
+    figures = (loop.sensors.gyro_bias, est.gyro_bias, gate, est.bias_corrections)
+    return figures, {**result.metrics, "slip": result.series["est_slip"] > 0.5}
+
+
+@pytest.mark.parametrize(("bias", "seed"), [(0.05, 0), (0.1, 1)])
+def test_a_gyro_turn_on_bias_beyond_the_gate_is_learnt_at_the_start(bias: float, seed: int) -> None:
+    """A cheap MEMS gyro's turn-on bias, 0.05 to 0.2 rad/s, lies beyond the yaw gate
+    (0.025 rad/s). On the ideal plant (nothing slips) the walk starts from rest, where no
+    wheel skids: the first period's residual starts the bias's mean, no tick flags slip, the
+    bias is learnt within 0.002 rad/s (the mean of 500 residuals has a noise of 2.6e-4 rad/s,
+    the trapezoid's error in turns adds about twice that: 6e-4 seen with no bias) and the
+    brakes act as with no bias. (The bias learnt only on ticks without slip, each tick failed
+    against a bias of 0: slip on every tick, no braking at all.)"""
+    overrides = ("plant=unicycle", "duration=5")
+    (drawn, learnt, gate, corrections), m = _gyro_biased(
+        "paper-cooperative", bias, seed, *overrides
+    )
+    assert abs(drawn) > gate  # the figure's draw for this seed: 0.032 and -0.134 rad/s
+    assert not m["slip"].any() and corrections == 0
+    assert learnt == pytest.approx(drawn, abs=0.002)
+    _, reference = _gyro_biased("paper-cooperative", 0.0, seed, *overrides)
+    assert m["brake_energy_J"] > 0.8 * reference["brake_energy_J"]
+    assert m["brake_active_fraction"] > 0.9 * reference["brake_active_fraction"]
+
+
+def test_a_bias_not_learnt_at_a_start_is_learnt_from_a_steady_slip_flag() -> None:
+    """Restarted on a moving walker (as the monitor restarts it), the estimator cannot take
+    its first residual for the bias: a bias beyond the gate fails the yaw test on every tick
+    and slip is flagged. Once ``bias_check_time`` of flagged ticks scatter about their mean
+    no more than the residual's noise, with no forward residual failing, the mean is the
+    bias: the flag drops for good and the estimate is the drawn bias within a tenth of the
+    gate (the mean of 50 residuals: 8e-4 rad/s of noise). From rest, it is learnt at once."""
+    sensor_params = dataclasses.replace(SENSORS, imu_gyro_bias=0.1)
+    seed = 1
+    walk = synthetic_walk(6.0, walking_push, lambda t: (0.0, 0.0), seed=seed,
+                          sensor_params=sensor_params)  # fmt: skip
+    drawn = Sensors(sensor_params, np.random.default_rng(seed), DT).gyro_bias
+    est = _estimator()
+    gate = est._gate * est.yaw_residual_std
+    assert abs(drawn) > gate  # 0.034 rad/s
+    flags = [est.step(inp).slip for inp in walk["inp"][round(1.5 / DT) :]]  # walking
+    n = round(AdaptiveParams().bias_check_time / DT)
+    # The first reading has no residual; the n-th residual completes the check.
+    assert not flags[0] and all(flags[1:n]) and not any(flags[n:])
+    assert est.bias_corrections == 1
+    assert est.gyro_bias == pytest.approx(drawn, abs=0.1 * gate)
+    est.reset()
+    assert not any(est.step(inp).slip for inp in walk["inp"])
+    assert est.gyro_bias == pytest.approx(drawn, abs=0.1 * gate) and est.bias_corrections == 1
+
+
+def test_a_skid_longer_than_the_bias_check_stays_a_skid() -> None:
+    """A skid's slip speed changes (the person's push, the brakes): the right wheel slips at
+    3 cm/s of rim speed give or take 1.5 cm/s at 2 Hz for 1.5 s, three times
+    ``bias_check_time``: flagged throughout, the bias estimate untouched. Its yaw residuals
+    scatter 6.6 times the bound of a steady offset (on MuJoCo's slippery floors every 0.5 s
+    of skid scattered 8.6 times it or more); a skid steadier than 0.3 cm/s RMS for 0.5 s
+    would pass for a bias error (module docstring)."""
+    est = _estimator()
+    slip_speed = 0.03 / NOMINAL.r  # [rad/s] of wheel
+    start, stop = 200, 350
+
+    def slipped(k: int) -> float:  # the integral of the slip speed from start to k
+        t = (min(k, stop) - start) * DT
+        wave = (1.0 - math.cos(2.0 * math.pi * 2.0 * t)) / (2.0 * math.pi * 2.0)
+        return slip_speed * (t + 0.5 * wave) if k > start else 0.0
+
+    flags = [est.step(inp).slip for inp in _kinematic_inputs(400, slipped)]
+    assert not any(flags[: start + 1]) and all(flags[start + 1 : stop + 1])
+    assert est.bias_corrections == 0 and abs(est.gyro_bias) < 1e-3
+
+
 def test_no_imu_no_slip_test() -> None:
     """Without IMU readings (NaN, the default) there is nothing to test the wheels against."""
     est = _estimator()
@@ -430,13 +523,17 @@ def _slip_ticks(series: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 def test_slip_is_detected_on_a_slippery_floor_and_not_on_a_dry_one(mujoco_log: list[str]) -> None:
     """MuJoCo, ``paper-cooperative``: on floor friction 0.3 the braked wheels skid (the
     viscous brake at full level and the rolling resistance take more than 0.3 of the rear
-    wheels' load); at least 90 % of the slipping ticks are flagged. On the dry floor, none."""
+    wheels' load); at least 90 % of the slipping ticks are flagged, and no skid passes for an
+    error of the gyro bias. On the dry floor, none."""
     base = scenarios.with_overrides(scenarios.get("paper-cooperative"), ("estimator=adaptive",))
-    wet = simulate(dataclasses.replace(
+    loop = make_loop(dataclasses.replace(
         base, walker=dataclasses.replace(base.walker, floor_friction=0.3)
-    )).series  # fmt: skip
+    ))  # fmt: skip
+    wet = loop.run().series
     truth, flagged = _slip_ticks(wet)
     assert truth.sum() > 50
+    assert isinstance(loop.onboard.estimator, AdaptiveEstimator)
+    assert loop.onboard.estimator.bias_corrections == 0
     assert np.count_nonzero(truth & flagged) >= 0.9 * truth.sum()
     dry = simulate(base).series
     truth, flagged = _slip_ticks(dry)

@@ -14,7 +14,23 @@ Four stages per control tick, in this order:
    s_a the gyro's and accelerometer's noise per reading). A residual beyond the two-sided
    Gaussian gate of false-alarm probability ``slip_false_alarm`` per tick flags a slip, held for
    ``slip_hold`` after the last tick that failed. The gyro bias is the slow mean of e_w over the
-   ticks without slip (``gyro_bias_time_constant``).
+   ticks without slip (``gyro_bias_time_constant``). Learnt only there, a bias estimate off by
+   more than the gate (0.025 rad/s; a cheap MEMS gyro's turn-on bias reaches 0.05 to 0.2 rad/s)
+   would fail every tick and never be corrected, slip flagged for the whole walk and the
+   guidance off; two things prevent it:
+   - the first period of a (re)start from rest (the wheels slower than a push jump moves them,
+     the test of stage 2) passes whatever its yaw residual: a walker at rest does not skid, and
+     the residual starts the bias's mean;
+   - a flagged slip is checked every ``bias_check_time`` of it (its flagged ticks): if its yaw
+     residuals scatter about their mean no more than their noise does (their sum of squared
+     deviations within the chi-square bound of false alarm ``slip_false_alarm``) and no forward
+     residual failed, the residuals are a steady offset, an error of the bias estimate: the
+     bias takes their mean (its mean restarting as one of that many residuals) and the flag
+     drops (counted in ``bias_corrections``). A skid's residuals flicker from tick to tick and
+     its speed changes show in the forward residual: on floor friction 0.2 and 0.3 every
+     0.5 s window of a skid scattered 8.6 times the bound or more, and in each a forward
+     residual failed too (docs/estimation.md). After a (re)start on a moving walker (a
+     restart of the monitor's) an unknown bias beyond the gate costs that 0.5 s of slip.
 2. **Kalman filter** of the wheel speeds and the person's push, with the payload as a parameter
    theta = (m_p, x_p): its mass and its position ahead of the axle, a point mass on the centre
    line (``friwalk_mj.walker_spec.with_payload`` for the same walker), so that
@@ -96,7 +112,9 @@ Limits: the accelerometer cannot tell a slope from its own bias (the bias enters
 estimate); a steady skid of both wheels at one slip speed is invisible to a yaw gyro and a
 forward accelerometer alike (only its onset and end show); while the holding brake is on the
 torques are unobservable (kept, as in ``coupled``); the position estimate is biased towards the
-axle in closed loop (docs/estimation.md).
+axle in closed loop (docs/estimation.md); a differential skid whose slip speed held still within
+the gyro's noise for ``bias_check_time``, the common speed too, would pass for an error of the
+gyro bias (none of the measured skids came near).
 """
 
 from __future__ import annotations
@@ -155,6 +173,14 @@ class AdaptiveParams:
             rear axle within the walker's wheelbase, 0.58 m, about a second at walking pace.
         gyro_bias_time_constant: averaging time of the gyro bias [s]: far longer than a slip
             (tenths of a second to a few seconds), far shorter than a bias drifts (minutes).
+        bias_check_time: how long a flagged slip is watched before its yaw residuals, if
+            they scatter no more than their noise about a steady offset and no forward
+            residual failed, are taken for an error of the gyro bias estimate rather than a
+            skid [s] (module docstring): a turn-on bias holds still, a skid's residuals
+            flicker from tick to tick. On floor friction 0.2 and 0.3 every 0.5 s window of a
+            skid scattered 8.6 times the bound or more, 0.3 s ones 3.3 times, 0.2 s ones down
+            to a quarter of it (a skid's slow onset); 0.5 s is the slip flagged for a bias
+            beyond the gate that a start from rest did not learn.
         slip_false_alarm: false-alarm probability of each slip test per tick: 1e-5, under one
             false tick in an hour of walking at 100 Hz for the two tests together.
         slip_hold: how long a slip stays flagged after the last tick that failed a test [s]:
@@ -174,6 +200,7 @@ class AdaptiveParams:
     payload_x_rate: float = 0.02
     slope_time_constant: float = 0.5
     gyro_bias_time_constant: float = 10.0
+    bias_check_time: float = 0.5
     slip_false_alarm: float = 1e-5
     slip_hold: float = 0.1
     outlier_probability: float = 1e-3
@@ -190,6 +217,7 @@ class AdaptiveParams:
             "payload_x_rate",
             "slope_time_constant",
             "gyro_bias_time_constant",
+            "bias_check_time",
             "push_jump_std",
         )
         in_range("adaptive", "payload_x", self.payload_x, -MAX_REACH, MAX_REACH, "m")
@@ -242,6 +270,12 @@ class _Imu:
     omega_v: float = math.nan
     bias: float = 0.0
     bias_n: int = 0
+    # The flagged ticks' yaw residuals since the last check of a steady offset: their count,
+    # sum and sum of squares, and whether a forward residual failed among them.
+    block_n: int = 0
+    block_sum: float = 0.0
+    block_squares: float = 0.0
+    block_forward: bool = False
     heading: float = 0.0
     gravity: list[float] = field(default_factory=lambda: [0.0, 0.0])
     gravity_n: int = 0
@@ -332,6 +366,15 @@ class AdaptiveEstimator(EstimatorBase):
         self._hold_ticks = round(design.slip_hold / dt)
         self._slope_n = max(1, round(design.slope_time_constant / dt))
         self._bias_n = max(1, round(design.gyro_bias_time_constant / dt))
+        # The check of a steady offset: its ticks, and the chi-square bound of the scatter of
+        # that many yaw residuals about their mean (false alarm ``slip_false_alarm``).
+        self._block_n = max(2, round(design.bias_check_time / dt))
+        self._steady_bound = self.yaw_residual_std**2 * float(
+            chi2.isf(design.slip_false_alarm, self._block_n - 1)
+        )
+        # Flagged slips found to be an error of the bias estimate (``_steady_offset``) since the
+        # estimator was made: a reset does not clear the count.
+        self.bias_corrections = 0
         self.reset()
 
     # ------------------------------------------------------------------------------ model
@@ -488,7 +531,7 @@ class AdaptiveEstimator(EstimatorBase):
         imu, dt, w = self._imu, self.dt, self.walker
         q = self.params.encoder_resolution
         e_w = e_v = math.nan
-        failed = False
+        failed = forward_failed = False
         if self._counts is not None:
             d_l = (counts[0] - self._counts[0]) * q
             d_r = (counts[1] - self._counts[1]) * q
@@ -496,7 +539,16 @@ class AdaptiveEstimator(EstimatorBase):
             v_enc = w.r * (d_l + d_r) / (2.0 * dt)
             if math.isfinite(inp.gyro_z) and math.isfinite(imu.gyro):
                 e_w = 0.5 * (inp.gyro_z + imu.gyro) - imu.bias - yaw_enc
-                failed |= abs(e_w) > self._gate * self.yaw_residual_std
+                failed = abs(e_w) > self._gate * self.yaw_residual_std
+                if (
+                    self._readings == 1
+                    and imu.bias_n == 0
+                    and max(abs(d_l), abs(d_r)) <= self._start_speed * dt
+                ):
+                    # The first period of a (re)start from rest (step's test): a walker at
+                    # rest does not skid, so its residual is the bias, whatever its size (a
+                    # turn-on bias may lie far beyond the gate).
+                    failed = False
             if (
                 math.isfinite(inp.accel_x)
                 and math.isfinite(imu.accel_x)
@@ -504,7 +556,8 @@ class AdaptiveEstimator(EstimatorBase):
             ):
                 g_x = self._gravity_body[0]
                 e_v = (0.5 * (inp.accel_x + imu.accel_x) + g_x) * dt - (v_enc - self._v_enc)
-                failed |= abs(e_v) > self._gate * self.speed_residual_std
+                forward_failed = abs(e_v) > self._gate * self.speed_residual_std
+                failed |= forward_failed
             self._v_enc = v_enc
             if not failed and self._slip_ticks == 0 and math.isfinite(e_w):
                 # The bias: a growing window, then the slow mean of the slip-free residuals.
@@ -512,11 +565,41 @@ class AdaptiveEstimator(EstimatorBase):
                 imu.bias += e_w / imu.bias_n
         self._counts = counts
         imu.gyro, imu.accel_x = inp.gyro_z, inp.accel_x
+        if not (failed or self._slip_ticks > 0):
+            imu.block_n = 0
+        elif math.isfinite(e_w) and self._steady_offset(e_w, forward_failed):
+            failed, self._slip_ticks = False, 0
         if failed:
             self._slip_ticks = self._hold_ticks + 1
         elif self._slip_ticks > 0:
             self._slip_ticks -= 1
         return self._slip_ticks > 0
+
+    def _steady_offset(self, e_w: float, forward_failed: bool) -> bool:
+        """Stage 1's check of a flagged slip: whether the yaw residuals of its last
+        ``bias_check_time`` are the bias estimate's error, not a skid (module docstring);
+        if so, the bias is corrected by their mean. ``e_w``: this tick's yaw residual,
+        ``forward_failed``: whether its forward residual failed the gate."""
+        imu = self._imu
+        if imu.block_n == 0:
+            imu.block_sum = imu.block_squares = 0.0
+            imu.block_forward = False
+        imu.block_n += 1
+        imu.block_sum += e_w
+        imu.block_squares += e_w * e_w
+        imu.block_forward |= forward_failed
+        n = imu.block_n
+        if n < self._block_n:
+            return False
+        imu.block_n = 0
+        mean = imu.block_sum / n
+        scatter = imu.block_squares - imu.block_sum * mean
+        if imu.block_forward or scatter > self._steady_bound:
+            return False  # a skid: the next block is checked afresh
+        imu.bias += mean
+        imu.bias_n = min(n, self._bias_n)  # the growing window, from the block's mean
+        self.bias_corrections += 1
+        return True
 
     def _filter(
         self, z: tuple[float, float], inp: EstimatorInput, levels: tuple[float, float], slip: bool
