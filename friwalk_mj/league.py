@@ -34,7 +34,7 @@ from friwalk_mj.sweep import SweepResult
 from friwalk_mj.sweep.backends import check_backend
 from friwalk_mj.sweep.engine import Execution, check_batch, execute_runs
 from friwalk_mj.sweep.outputs import _csv_text, _flatten, markdown_cell
-from friwalk_mj.sweep.spec import MAX_RUNS, RunSpec, SweepError, SweepSpec, expand
+from friwalk_mj.sweep.spec import MAX_RUNS, RunSpec, SweepError, SweepSpec, expand, own_files
 
 # The default suite: the paper's experiments, and people and paths where the controllers differ
 # (a cooperative person follows the path without any guidance, so it alone does not separate them).
@@ -158,6 +158,7 @@ def league_definition(spec: LeagueSpec, runs: Sequence[RunSpec]) -> dict[str, An
         "seeds": spec.seeds,
         "overrides": spec.overrides,
         "record": spec.record,
+        "own_files": own_files(runs),
     }
 
 

@@ -673,3 +673,21 @@ def test_a_bad_batch_size_is_refused_before_anything_runs(tmp_path: Path) -> Non
         with pytest.raises(ScenarioError, match="batch"):
             run_sweep(_spec(), tmp_path / "x", batch=bad, progress=False)  # type: ignore[arg-type]
     assert not (tmp_path / "x").exists()
+
+
+def test_a_sweep_resumed_after_its_controller_file_was_edited_is_refused(tmp_path: Path) -> None:
+    """The runs done ran the old code: resuming would mix two controllers in one table."""
+    file = tmp_path / "ctrl.py"
+    file.write_text(
+        "def make(context):\n    return Steer()\nclass Steer:\n    def step(self, obs):\n        return (0.0, 0.0)\n"
+    )
+    spec = _spec(grid=(("controller", (f"{file}:make", "paper")),), seeds=1, jitter=())
+    out = tmp_path / "out"
+    assert run_sweep(spec, out, progress=False).ran == 2
+    assert run_sweep(spec, out, progress=False).skipped == 2  # unchanged: resumes
+    file.write_text(file.read_text().replace("(0.0, 0.0)", "(0.1, 0.1)"))
+    with pytest.raises(
+        sweep.SweepError, match=rf"its own_files \({re.escape(str(file))}\) differs"
+    ):
+        run_sweep(spec, out, progress=False)
+    assert run_sweep(spec, out, progress=False, overwrite=True).ran == 2

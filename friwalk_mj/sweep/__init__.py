@@ -165,7 +165,7 @@ def run_sweep(
     runs = expand(spec)
     out = Path(out_dir).resolve()
     files: dict[str, Path] = {}
-    defined = definition(spec, runs[0].base)
+    defined = definition(spec, runs)
 
     def write(execution: Execution) -> None:
         by_id = {run.id: run for run in runs}

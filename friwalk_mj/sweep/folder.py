@@ -13,8 +13,10 @@ Decisions:
   supports locking.
 - Definition: what decides which runs a folder holds, as JSON: the scenario as named and the
   base scenario it resolved to, then every spec field that changes the runs (sweep: grid,
-  seeds, overrides, jitter, record; league: controllers, scenarios, seeds, overrides, record).
-  Not: workers, scheduler, progress. It is stored as ``definition`` in the folder's manifest
+  seeds, overrides, jitter, record; league: controllers, scenarios, seeds, overrides, record),
+  and the content hash of each file of one's own pieces the runs run (a controller's or a
+  person's module, a walker's MJCF: ``own_files``), so that a sweep resumed after one was
+  edited does not mix its two versions. Not: workers, scheduler, progress. It is stored as ``definition`` in the folder's manifest
   (``sweep.json``, ``league.json``) as soon as the folder is taken, before any run, so that a
   sweep killed at any time leaves it behind.
 - A used folder (anything in it but the lock): with the same definition, the sweep resumes
@@ -143,4 +145,14 @@ def _difference(stored: Any, wanted: dict[str, Any]) -> str:
         return "its definition is not stored (written by an earlier version)"
     keys = [key for key in wanted if stored.get(key) != wanted[key]]
     keys += [key for key in stored if key not in wanted]
-    return f"its {', '.join(keys)} differ{'s' if len(keys) == 1 else ''}"
+    named = [_entries(key, stored.get(key), wanted.get(key)) for key in keys]
+    return f"its {', '.join(named)} differ{'s' if len(keys) == 1 else ''}"
+
+
+def _entries(key: str, stored: Any, wanted: Any) -> str:
+    """``key``, with the entries that differ when both are mappings (``own_files (ctrl.py)``:
+    the file whose content changed)."""
+    if not (isinstance(stored, dict) and isinstance(wanted, dict)):
+        return key
+    entries = sorted(k for k in stored.keys() | wanted.keys() if stored.get(k) != wanted.get(k))
+    return f"{key} ({', '.join(entries)})"

@@ -10,12 +10,14 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from friwalk_mj import scenarios
 from friwalk_mj.scenarios import Scenario, ScenarioError, to_dict, with_overrides
+from friwalk_mj.walker_spec import PACKAGED_MODEL
 
 # spawn_key of the jitter stream under a run's seed (a run spawns (0,), (1,) and (2,)).
 JITTER_STREAM = 0x4A17
@@ -187,18 +189,46 @@ def _check_real(scenario: Scenario, key: str, value: int) -> None:
         ) from None
 
 
-def definition(spec: SweepSpec, base: Scenario) -> dict[str, Any]:
+def definition(spec: SweepSpec, runs: Sequence[RunSpec]) -> dict[str, Any]:
     """What decides a sweep's runs (``folder`` module docstring): the scenario as named, the
-    scenario it loaded as (``base``) and the spec fields that change the runs."""
+    scenario it loaded as, the spec fields that change the runs, and the content of the files
+    of one's own pieces they run (:func:`own_files`)."""
     return {
         "scenario": spec.scenario,
-        "base_scenario": to_dict(base),
+        "base_scenario": to_dict(runs[0].base),
         "grid": spec.grid,
         "seeds": spec.seeds,
         "overrides": spec.overrides,
         "jitter": spec.jitter,
         "record": spec.record,
+        "own_files": own_files(runs),
     }
+
+
+def own_files(runs: Sequence[RunSpec]) -> dict[str, str]:
+    """The files of one's own pieces that ``runs`` run (a controller's or a person's module
+    file, a walker's MJCF), each with a hash of its content (``missing`` when it cannot be
+    read): a sweep resumed after one was edited would mix two versions of it, so its folder
+    then holds another sweep. A walker's MJCF is hashed alone, not the files it includes."""
+    named: set[str] = set()
+    for run in runs:
+        if run.seed_index:
+            continue  # the seeds of a point run the same pieces
+        scenario = resolve(run)
+        for piece in (scenario.controller, scenario.person.kind):
+            target, sep, _ = piece.rpartition(":")
+            if sep and target.endswith(".py"):
+                named.add(target)
+        if scenario.walker.model != PACKAGED_MODEL:
+            named.add(scenario.walker.model)
+    return {path: _content_hash(path) for path in sorted(named)}
+
+
+def _content_hash(path: str) -> str:
+    try:
+        return hashlib.blake2b(Path(path).read_bytes(), digest_size=16).hexdigest()
+    except OSError:
+        return "missing"
 
 
 def _fingerprint(scenario: Scenario) -> bytes:
