@@ -3,10 +3,51 @@
 What a walker can check without extra sensors, every control tick:
 
 - Encoders against the gyroscope: the yaw rate the wheel speeds imply, r (a_r' - a_l') / d, must
-  match the gyro's. A dropped-out encoder (no reading), a stuck one (the count freezes while the
-  walker moves) or a noise burst breaks this; ``consistency_ticks`` consecutive ticks beyond
-  ``consistency_threshold`` flag an encoder fault. Undetectable by this check: a stuck encoder
-  while the walker is (nearly) at rest, where there is nothing to be inconsistent with.
+  match the gyro's less its bias. A dropped-out encoder (no reading), a stuck one (the count
+  freezes while the walker moves) or a noise burst breaks this; ``consistency_ticks``
+  consecutive ticks beyond ``consistency_threshold`` flag an encoder fault. Undetectable by this
+  check: a stuck encoder while the walker is (nearly) at rest, where there is nothing to be
+  inconsistent with.
+- The gyro's bias, which that check removes, is the monitor's own start-up calibration
+  (:func:`gyro_calibration_step`, :class:`GyroCalibration`). A cheap MEMS gyro's turn-on bias
+  (0.05 to 0.2 rad/s) reaches the 0.15 rad/s threshold: taken raw, it reads as a broken
+  encoder on nearly every tick and the guidance stays released for the whole walk. The walker
+  starts at rest (it is switched on standing; the simulation's loop starts it at rest), so the
+  gyro's readings until it first moves are its bias plus noise: their mean is the bias. The
+  start-up rest lasts from the first tick while each tick is a rest reading: a valid encoder
+  reading with both estimated wheel speeds within ``rest_wheel_speed``, and a finite gyro
+  reading within ``gyro_rest_band`` of the first one. The first tick that is not ends it for
+  the run, and the bias is frozen from then on (none: the gyro is taken as unbiased, as it
+  was before the calibration, and a large bias gives false alarms, i.e. a released walker,
+  the safe side). Why no more than that:
+
+  * Nothing is learnt once the walker has moved, not even at a later stop. A stop is what a
+    broken encoder shows too: an encoder stuck at a constant count while the walker pivots
+    about the other wheel (whose count does not change either) reads as rest while the gyro
+    sees the real turning, and the estimator's first estimate after a restart (after an
+    encoder fault) is at rest whatever the walker does. Learning there would take the turning
+    for bias and hide the very fault the check is for; a guard on the gyro being quiet would
+    bound that, not exclude it (a steady pivot is quiet). A later stop buys nothing the check
+    needs: what a turn-on bias drifts within a walk (bias instability, warming up) is
+    typically below 0.01 rad/s, against the 0.15 rad/s threshold. (None of the registered
+    scenarios stands again after t = 0 anyway: the stop-and-go person's wheels slow below
+    0.1 rad/s for a few ticks.)
+  * The band on the gyro is the guard within the start-up rest: an encoder stuck from
+    switch-on and a person turning the walker at once would be taken for rest by the
+    encoders, but the first reading beyond ``gyro_rest_band`` of the first one ends the
+    calibration, so the bias is off by at most the band plus the first reading's noise
+    (0.02 rad/s plus a few times the gyro's 0.005 rad/s), whatever the encoders do. The band
+    is measured from the first reading, not from the running mean, which a slow turn could
+    drag along.
+  * Not the estimator's bias: ``controllers.estimation.Estimate`` carries none, and the check
+    supervises the encoders as the estimator sees them; a gyro bias learnt from the encoders'
+    yaw rate while moving (as the adaptive estimator's slow mean and its steady-offset
+    correction do) would take a stuck encoder's steady yaw error for bias and stop flagging it.
+    The start-up rest needs neither the encoders to be right nor the estimator: the wheel
+    speeds only end it early.
+
+  In every registered scenario the person pushes from the first tick, so the calibration is
+  the first tick's gyro reading alone (error: one reading's noise, 0.005 rad/s by default).
 - Localisation against wheel odometry: the pose may change per tick by what the wheels say
   (v dt, omega dt) plus ``pose_gate_xy`` / ``pose_gate_theta``. A jump beyond the gate is
   rejected and the pose is dead-reckoned from odometry; so is a missing pose (dropout). Dead
@@ -103,6 +144,8 @@ _LIMITS = {
     "comfortable_push": (0.0, 200.0, "N"),
     "walking_speed": (0.0, 3.0, "m/s"),
     "brake_retest_interval": (0.0, 3600.0, "s"),
+    "rest_wheel_speed": (0.0, 10.0, "rad/s"),
+    "gyro_rest_band": (0.0, 10.0, "rad/s"),
 }
 
 
@@ -113,8 +156,9 @@ class MonitorParams:
     Attributes:
         consistency_threshold: encoder-versus-gyro yaw-rate mismatch that counts [rad/s]. The
             healthy mismatch is the estimate's noise (~0.01 rad/s with the paper's encoders and a
-            0.005 rad/s gyro) plus slip and transients (a few 0.01 rad/s in MuJoCo); 0.15 rad/s is
-            what a stuck wheel at 0.1 m/s already produces (0.1/r * r/d = 0.2 rad/s).
+            0.005 rad/s gyro) plus slip and transients (a few 0.01 rad/s in MuJoCo) plus the
+            error of the gyro's bias calibration; 0.15 rad/s is what a stuck wheel at 0.1 m/s
+            already produces (0.1/r * r/d = 0.2 rad/s).
         consistency_ticks: consecutive ticks beyond a threshold before a fault is declared.
         pose_gate_xy: largest unexplained position change per tick [m].
         pose_gate_theta: largest unexplained heading change per tick [rad].
@@ -134,6 +178,16 @@ class MonitorParams:
         brake_retest_interval: time in the matched mode between two re-tests of a faulty
             brake [s]: the most often the person can feel the healthy brake change level while
             an intermittent fault comes and goes.
+        rest_wheel_speed: the largest estimated speed of either wheel that is rest for the
+            gyro's start-up calibration (module docstring) [rad/s]. 0.05 rad/s, 5 mm/s: a
+            walker standing still on the paper's encoders is estimated at up to 0.035 rad/s
+            (1000 ticks of dithered counts, each of the three estimators); a coarser encoder
+            just ends the calibration sooner.
+        gyro_rest_band: the largest departure of a gyro reading from the calibration's first
+            that is rest [rad/s]: bounds the bias's error, whatever the encoders show, to it
+            plus the first reading's noise. 0.02 rad/s, four times the default gyro's noise
+            (2.8 times that of the difference of two readings: a walker at rest leaves it
+            once in ~200 ticks, which only ends the calibration on a mean of that many).
     """
 
     consistency_threshold: float = 0.15
@@ -148,6 +202,8 @@ class MonitorParams:
     comfortable_push: float = 10.0
     walking_speed: float = 0.6
     brake_retest_interval: float = 1.0
+    rest_wheel_speed: float = 0.05
+    gyro_rest_band: float = 0.02
 
     def __post_init__(self) -> None:
         each(
@@ -165,6 +221,8 @@ class MonitorParams:
             "comfortable_push",
             "walking_speed",
             "brake_retest_interval",
+            "rest_wheel_speed",
+            "gyro_rest_band",
         )
         in_range("monitor", "brake_mismatch", self.brake_mismatch, 0.0, 1.0 / PROBE_MISMATCHES)
         integer("monitor", "consistency_ticks", self.consistency_ticks, 1, 1000)
@@ -180,7 +238,8 @@ class MonitorInputs(NamedTuple):
     """One tick of evidence.
 
     encoder_valid: a reading arrived; pose: localisation (x, y, theta) or None (no fix);
-    gyro_z [rad/s] (NaN: no gyro); wheel speeds and human torques: the estimator's output;
+    gyro_z: the gyro's reading, bias and all [rad/s] (NaN: no gyro; the monitor calibrates it,
+    :class:`GyroCalibration`); wheel speeds and human torques: the estimator's output;
     commanded, applied: brake levels (left, right) commanded over the period that just ended,
     and the levels the brakes applied at its end (the drivers' feedback).
     """
@@ -211,8 +270,24 @@ class BrakeResponse(NamedTuple):
     probe: float = 0.0
 
 
+class GyroCalibration(NamedTuple):
+    """The gyro's start-up calibration (module docstring).
+
+    calibrating: the start-up rest goes on (every tick so far was a rest reading); readings:
+    the rest readings taken; first: the first of them [rad/s], the centre of the band; bias:
+    their mean [rad/s], what the encoder check takes off the gyro (0 before the first: the gyro
+    is taken as unbiased).
+    """
+
+    calibrating: bool = True
+    readings: int = 0
+    first: float = 0.0
+    bias: float = 0.0
+
+
 class MonitorState(NamedTuple):
-    """Counters, the last accepted pose and timers (explicit, so the monitor stays pure)."""
+    """Counters, the last accepted pose, timers and the gyro's calibration (explicit, so the
+    monitor stays pure)."""
 
     t: float
     pose: tuple[float, float, float] | None = None
@@ -221,6 +296,7 @@ class MonitorState(NamedTuple):
     sensor_fault_until: float = -math.inf
     expected: tuple[float, float] = (0.0, 0.0)
     brake: BrakeResponse = BrakeResponse()
+    gyro: GyroCalibration = GyroCalibration()
 
 
 class Health(NamedTuple):
@@ -258,6 +334,30 @@ def _clean(value: float) -> float:
 def _ticks(duration: float, dt: float) -> int:
     """Whole ticks that last at least ``duration`` [s] (0 for no duration)."""
     return max(0, math.ceil(duration / dt - 1e-9))
+
+
+def gyro_calibration_step(
+    params: MonitorParams, state: GyroCalibration, inputs: MonitorInputs
+) -> GyroCalibration:
+    """One tick of the gyro's start-up calibration (module docstring): while it goes on, a rest
+    reading (a valid encoder reading, both wheel speeds within ``rest_wheel_speed``, a finite
+    gyro reading within ``gyro_rest_band`` of the first) joins the mean; any other tick ends
+    it for good."""
+    if not state.calibrating:
+        return state
+    readings, gyro = state.readings, inputs.gyro_z
+    rest = (
+        inputs.encoder_valid
+        and abs(inputs.wheel_speed_left) <= params.rest_wheel_speed
+        and abs(inputs.wheel_speed_right) <= params.rest_wheel_speed
+        and math.isfinite(gyro)
+        and (readings == 0 or abs(gyro - state.first) <= params.gyro_rest_band)
+    )
+    if not rest:
+        return state._replace(calibrating=False)
+    readings += 1
+    first = float(gyro) if readings == 1 else state.first
+    return GyroCalibration(True, readings, first, state.bias + (gyro - state.bias) / readings)
 
 
 def brake_fault_cap(params: MonitorParams, walker: WalkerParams, brake: BrakeModel) -> float:
@@ -350,12 +450,15 @@ def monitor_step(
     v, omega = body_velocity(inputs.wheel_speed_left, inputs.wheel_speed_right, walker.r, walker.d)
     finite_speeds = math.isfinite(v) and math.isfinite(omega)
 
+    # This tick's reading joins the calibration first: a rest reading is checked against the
+    # bias it is part of (at the first tick, the gyro reading itself: no mismatch).
+    gyro = gyro_calibration_step(params, state.gyro, inputs)
     mismatch = (
         not inputs.encoder_valid
         or not finite_speeds
         or (
             math.isfinite(inputs.gyro_z)
-            and abs(omega - inputs.gyro_z) > params.consistency_threshold
+            and abs(omega - (inputs.gyro_z - gyro.bias)) > params.consistency_threshold
         )
     )
     encoder_count = state.encoder_count + 1 if mismatch else 0
@@ -440,6 +543,7 @@ def monitor_step(
         sensor_fault_until=fault_until,
         expected=(c_l, c_r),
         brake=response,
+        gyro=gyro,
     )
     return new_state, health
 
@@ -512,7 +616,7 @@ class MonitorSetup:
             float(params.consistency_ticks), params.pose_gate_xy, params.pose_gate_theta,
             params.max_dead_reckoning, params.brake_mismatch, params.push_spike_torque,
             params.recovery_time, math.exp(-dt / tau) if tau > 0.0 else 0.0,
-            1.0 if tau > 0.0 else 0.0,
+            1.0 if tau > 0.0 else 0.0, params.rest_wheel_speed, params.gyro_rest_band,
         )  # fmt: skip
 
 
@@ -530,7 +634,9 @@ def monitor_step_batch(
     The checks are :func:`monitor_step`'s operations in the same order on (N,) arrays, every
     branch evaluated and the one the scalar step takes selected by the same comparison; the
     dead-reckoning prediction's cosine and sine and the gate's ``hypot`` from ``math`` per
-    element (``controllers.exact``), the wraps by ``wrap_angles_exact``. A walker whose brake
+    element (``controllers.exact``), the wraps by ``wrap_angles_exact``; the gyro's calibration
+    (:func:`gyro_calibration_step`) likewise, its mean's division by the readings as floats
+    (what Python's float / int computes). A walker whose brake
     response has to move (a brake missed its level, or a brake-fault mode) takes
     :func:`brake_response_step` itself, as :func:`monitor_step` does.
     """
@@ -552,12 +658,15 @@ def _monitor_step_batch(
 ) -> tuple[list[MonitorState], list[Health]]:
     n = len(states)
     (r, d, dt, threshold, ticks, gate_xy, gate_theta, max_dead, brake_mismatch, spike_torque,
-     recovery, decay, lagged) = np.array([setup.row for setup in setups]).T  # fmt: skip
-    t, prior_x, prior_y, prior_th, has_prior, count, dead_since, fault_until, e_l, e_r = np.array(
+     recovery, decay, lagged, rest_speed, rest_band) = np.array(
+        [setup.row for setup in setups]
+    ).T  # fmt: skip
+    (t, prior_x, prior_y, prior_th, has_prior, count, dead_since, fault_until, e_l, e_r,
+     calibrating, readings, first, bias) = np.array(
         [
             (s.t, *(s.pose if s.pose is not None else _NO_POSE), s.pose is not None,
              s.encoder_count, math.nan if s.dead_reckoning_since is None
-             else s.dead_reckoning_since, s.sensor_fault_until, *s.expected)
+             else s.dead_reckoning_since, s.sensor_fault_until, *s.expected, *s.gyro)
             for s in states
         ]
     ).T  # fmt: skip
@@ -574,7 +683,17 @@ def _monitor_step_batch(
     v = r * (w_r + w_l) / 2.0  # body_velocity's operations
     omega = r * (w_r - w_l) / d
     finite_speeds = np.isfinite(v) & np.isfinite(omega)
-    mismatch = ~valid | ~finite_speeds | (np.isfinite(gyro) & (np.abs(omega - gyro) > threshold))
+    # gyro_calibration_step's: a rest reading joins the mean, any other tick ends the rest.
+    rest = (
+        (calibrating != 0.0) & valid & (np.abs(w_l) <= rest_speed) & (np.abs(w_r) <= rest_speed)
+        & np.isfinite(gyro) & ((readings == 0.0) | (np.abs(gyro - first) <= rest_band))
+    )  # fmt: skip
+    readings = np.where(rest, readings + 1.0, readings)
+    first = np.where(rest & (readings == 1.0), gyro, first)
+    bias = np.where(rest, bias + (gyro - bias) / readings, bias)
+    mismatch = (
+        ~valid | ~finite_speeds | (np.isfinite(gyro) & (np.abs(omega - (gyro - bias)) > threshold))
+    )
     count = np.where(mismatch, count + 1.0, 0.0)
     encoder_fault = ~valid | (count >= ticks)
 
@@ -629,12 +748,15 @@ def _monitor_step_batch(
     )
 
     new_states, healths = [], []
+    # np.asarray(first): mypy takes that np.where for numpy's one-argument form (a tuple).
     for (k, response, held, t_next, has, p_x, p_y, p_th, n_enc, since, until, exp_l, exp_r,
-         enc, loc, spiked, rej, rel) in zip(
+         enc, loc, spiked, rej, rel, cal, n_rest, g_first, g_bias) in zip(
         range(n), responses, levels, (t + dt).tolist(), has_accepted.tolist(), acc_x.tolist(),
         acc_y.tolist(), acc_th.tolist(), count.astype(np.int64).tolist(), dead_since.tolist(),
         fault_until.tolist(), c_l.tolist(), c_r.tolist(), encoder_fault.tolist(),
         localisation_fault.tolist(), spike.tolist(), rejected.tolist(), released.tolist(),
+        rest.tolist(), readings.astype(np.int64).tolist(), np.asarray(first).tolist(),
+        bias.tolist(),
         strict=True,
     ):  # fmt: skip
         del k
@@ -649,6 +771,7 @@ def _monitor_step_batch(
                 sensor_fault_until=until,
                 expected=(exp_l, exp_r),
                 brake=response,
+                gyro=GyroCalibration(cal, n_rest, g_first, g_bias),
             )
         )
     return new_states, healths

@@ -3,8 +3,10 @@ and tick by tick to the bit: next states and health, over random thresholds, wal
 and brakes (with and without lag), on evidence that trips every check: encoder dropouts and
 bursts against the gyro, missing and non-finite poses, localisation jumps beyond the gates,
 dead reckoning long enough to be a fault, stuck and unresponsive brakes through the whole
-brake-fault response, push spikes, NaN and infinite wheel speeds and gyro readings; walkers
-leave and rejoin the group from tick to tick."""
+brake-fault response, push spikes, NaN and infinite wheel speeds and gyro readings, a biased
+gyro's start-up calibration (rests of every length, ended by the wheels, by the gyro leaving
+its band, by a missing reading or gyro; walkers that start moving); walkers leave and rejoin
+the group from tick to tick."""
 
 from __future__ import annotations
 
@@ -55,6 +57,8 @@ def _setup(rng: np.random.Generator) -> MonitorSetup:
         recovery_time=float(rng.uniform(0.02, 0.3)),
         release_rate=float(rng.uniform(0.5, 5.0)),
         brake_retest_interval=float(rng.uniform(0.02, 0.3)),
+        rest_wheel_speed=float(rng.uniform(0.02, 0.1)),
+        gyro_rest_band=float(rng.uniform(0.01, 0.04)),
     )
     walker = WALKERS[int(rng.integers(2))]
     tau = float(rng.choice([0.0, 0.03]))
@@ -67,8 +71,9 @@ def _setup(rng: np.random.Generator) -> MonitorSetup:
 
 
 class _Evidence:
-    """One walker's evidence tick by tick: a walker moving on a curve, with faults coming and
-    going (each draws from the test's generator)."""
+    """One walker's evidence tick by tick: a walker that stands for a while (none to 60 ticks)
+    with a biased gyro, then moves on a curve, with faults coming and going (each draws from
+    the test's generator)."""
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
@@ -76,8 +81,38 @@ class _Evidence:
         self.theta = float(rng.uniform(-math.pi, math.pi))
         self.stuck: float | None = None
         self.commanded = (0.0, 0.0)
+        self.bias = float(rng.uniform(-0.3, 0.3))
+        self.rest = int(rng.integers(0, 60))
+
+    def _resting(self) -> MonitorInputs:
+        """A tick at rest: wheel speeds and gyro noise about the calibration's bounds, now and
+        then a turn the encoders miss, a missing reading or gyro."""
+        rng = self.rng
+        self.rest -= 1
+        draw = rng.uniform()
+        gyro = self.bias + float(rng.normal(0.0, 0.01))
+        if draw < 0.02:
+            gyro = math.nan
+        elif draw < 0.05:
+            gyro += float(rng.choice([0.05, -0.3]))
+        speeds = rng.normal(0.0, 0.03, 2).tolist()
+        applied = self.commanded
+        self.commanded = (0.0, 0.0)
+        return MonitorInputs(
+            encoder_valid=bool(rng.uniform() > 0.02),
+            pose=(self.x, self.y, self.theta),
+            gyro_z=gyro,
+            wheel_speed_left=speeds[0],
+            wheel_speed_right=speeds[1],
+            tau_h_left=float(rng.normal(0.0, 0.5)),
+            tau_h_right=float(rng.normal(0.0, 0.5)),
+            commanded=(0.0, 0.0),
+            applied=applied,
+        )
 
     def next(self, dt: float) -> MonitorInputs:
+        if self.rest > 0:
+            return self._resting()
         rng = self.rng
         v, omega = 0.6, float(rng.normal(0.0, 0.3))
         self.x += v * math.cos(self.theta) * dt
@@ -114,7 +149,9 @@ class _Evidence:
         return MonitorInputs(
             encoder_valid=bool(rng.uniform() > 0.05),
             pose=pose,
-            gyro_z=float(rng.choice([omega + rng.normal(0.0, 0.01), math.nan], p=[0.97, 0.03])),
+            gyro_z=float(
+                rng.choice([self.bias + omega + rng.normal(0.0, 0.01), math.nan], p=[0.97, 0.03])
+            ),
             wheel_speed_left=speeds[0],
             wheel_speed_right=speeds[1],
             tau_h_left=float(rng.normal(0.0, 0.5)) + spike,
@@ -150,10 +187,17 @@ def test_monitor_step_batch_equals_monitor_step_to_the_bit(seed: int) -> None:
             assert _key(state) == _key(scalar[k]), (tick, k, scalar[k], state)
             seen |= {name for name in health._fields[1:8] if getattr(health, name)}
             seen.add(health.brake_mode)
+            gyro = state.gyro
+            seen.add(
+                "calibrating" if gyro.calibrating
+                else f"calibrated on {min(gyro.readings, 2)}" if gyro.readings
+                else "uncalibrated"
+            )  # fmt: skip
     # The evidence reached every check and every brake-fault mode.
     assert seen >= {
         "encoder_fault", "localisation_fault", "brake_fault", "push_spike", "pose_rejected",
         "released", "degraded", "guided", "matched", "probing", "confirming",
+        "calibrating", "calibrated on 1", "calibrated on 2", "uncalibrated",
     }  # fmt: skip
 
 
