@@ -245,8 +245,6 @@ class LoopRun:
         self._length = path.length
         self._near_end = self._length - 2.0 * loop.goal_tolerance
         self._ticks = self._ticks_left = math.ceil(loop.duration / loop.dt - 1e-9)
-        rate = round(1.0 / loop.dt)
-        self._rate = rate if abs(rate * loop.dt - 1.0) < 1e-12 else 0
         self.done = self._ticks_left <= 0
         self._metrics = MetricsAccumulator(loop.dt, loop.T_d)
         self._buffer = _Buffer(keep_series, self._ticks_left)
@@ -285,9 +283,9 @@ class LoopRun:
         return truth
 
     def _time(self, k: int) -> float:
-        """Tick ``k``'s time k dt, as k / (1 / dt) when that is a whole rate (0.35, not the
-        0.35000000000000003 of 35 * 0.01)."""
-        return k / self._rate if self._rate else k * self.loop.dt
+        """Tick ``k``'s time k dt to the nanosecond (0.35, not the 0.35000000000000003 of
+        35 * 0.01; 0.33, not the 0.32999999999999996 of 11 * 0.03), as the metrics give it."""
+        return round(k * self.loop.dt, 9)
 
     def apply_push(self, push: HandleForces) -> None:
         """The person's push ``push`` on the truth of :meth:`read_truth`, through the faults,

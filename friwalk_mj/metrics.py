@@ -115,8 +115,8 @@ class _FaultTracker:
 
 
 def tick_time(t: float | None, dt: float) -> float | None:
-    """``t`` [s] snapped to the nearest tick k dt and rounded to the nanosecond: a time the
-    JSON shows as 28.05, not as the sum of 2805 periods (28.049999999995332)."""
+    """``t`` [s] snapped to the nearest tick k dt and rounded to the nanosecond, as the loop
+    times its ticks (``LoopRun``): 28.05, not the 28.050000000000001 of 2805 * 0.01."""
     return None if t is None else round(round(t / dt) * dt, 9)
 
 

@@ -327,3 +327,10 @@ def test_a_tick_happens_at_k_dt_so_a_fault_starts_on_its_tick(plant: str) -> Non
     t = result.series["t"]
     assert np.array_equal(t, np.arange(len(t)) / 100.0)  # 0.35, not 35 * 0.01
     assert result.metrics["faults"]["brake"]["injected_from_s"] == 5.0
+    # A period whose rate is no whole number: 11 * 0.03 is 0.32999999999999996.
+    slower = scenarios.with_overrides(
+        scenario, ["control_period=0.03", "duration=0.5", "faults.brake.start=0.33"]
+    )
+    result = simulate(slower)
+    assert result.series["t"][11] == 0.33
+    assert result.metrics["faults"]["brake"]["injected_from_s"] == 0.33
