@@ -48,11 +48,16 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from friwalk_mj.plugins import absolute
 from friwalk_mj.scenarios.overrides import build, with_values
-from friwalk_mj.scenarios.scenario import NAME_PATTERN, PathSpec, Scenario, ScenarioError
+from friwalk_mj.scenarios.scenario import (
+    FILE_KEYS,
+    NAME_PATTERN,
+    PathSpec,
+    Scenario,
+    ScenarioError,
+    absolute_file,
+)
 from friwalk_mj.versions import package_versions
-from friwalk_mj.walker_spec import absolute_model
 
 __all__ = [
     "BASE_KEY",
@@ -105,13 +110,16 @@ def _pose_at_start(path_data: Any) -> list[float]:
 
 
 def _from_folder(data: dict[str, Any], folder: Path) -> None:
-    """The file paths of a scenario file's ``data`` (a controller file, ``walker.model``)
-    taken from ``folder``, the file's own, in place; the other values as they are."""
-    if isinstance(data.get("controller"), str):
-        data["controller"] = absolute(data["controller"], folder)
-    walker = data.get("walker")
-    if isinstance(walker, dict) and isinstance(walker.get("model"), str):
-        walker["model"] = absolute_model(walker["model"], folder)
+    """The file paths of a scenario file's ``data`` (its :data:`FILE_KEYS`: a controller or a
+    person file, ``walker.model``) taken from ``folder``, the file's own, in place; the other
+    values as they are."""
+    for key in FILE_KEYS:
+        *groups, name = key.split(".")
+        table: Any = data
+        for group in groups:
+            table = table.get(group) if isinstance(table, dict) else None
+        if isinstance(table, dict) and isinstance(table.get(name), str):
+            table[name] = absolute_file(key, table[name], folder)
 
 
 def read_toml(path: str | os.PathLike[str]) -> Scenario:
@@ -190,6 +198,20 @@ def _read_toml(file: Path) -> Scenario:
         raise ScenarioError(f"{file}: {error}") from None
 
 
+def _one_path_form(scenario: dict[str, Any]) -> dict[str, Any]:
+    """A whole scenario as a run wrote it, without the fields of the path form its path does
+    not use: a version before they were refused kept a base's (a ``corner_radius`` beside
+    pieces, a ``start`` beside waypoints), and that run is still the same run."""
+    path = scenario.get("path")
+    if not isinstance(path, dict):
+        return scenario
+    unused = ("start", "heading") if path.get("waypoints") else ("corner_radius",)
+    if not (path.get("waypoints") or path.get("pieces")):
+        return scenario
+    kept = {key: value for key, value in path.items() if key not in unused}
+    return {**scenario, "path": kept}
+
+
 def read_run(path: str | os.PathLike[str]) -> Scenario:
     """The scenario of a run: its folder or its ``scenario.json``, seed included.
 
@@ -208,7 +230,7 @@ def read_run(path: str | os.PathLike[str]) -> Scenario:
     if not isinstance(data, dict) or not isinstance(data.get("scenario"), dict):
         raise ScenarioError(f"{file}: not a run's scenario.json (no 'scenario' table)")
     try:
-        scenario = typing.cast(Scenario, build(Scenario, data["scenario"]))
+        scenario = typing.cast(Scenario, build(Scenario, _one_path_form(data["scenario"])))
     except ScenarioError as error:
         raise ScenarioError(f"{file}: {error}") from None
     recorded = data.get("versions")

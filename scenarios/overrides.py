@@ -314,9 +314,7 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, str] | Iterable[s
     if path:
         try:
             scenario = _replace(scenario, {"path": _replace(scenario.path, path)})
-        except ScenarioError:
-            raise
-        except (ValueError, TypeError) as error:
+        except (ValueError, TypeError) as error:  # ScenarioError too: say which keys gave it
             raise ScenarioError(f"{', '.join(given)}: {error}") from None
     if pose_given:
         return scenario

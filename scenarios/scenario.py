@@ -10,6 +10,7 @@ that names it. Dotted overrides (``--set guidance.T_d=0.02``) are in
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -35,7 +36,7 @@ from friwalk_mj.faults import FaultParams
 from friwalk_mj.people import PersonParams
 from friwalk_mj.plugins import absolute, check_name
 from friwalk_mj.sensors import SensorParams
-from friwalk_mj.walker_spec import WalkerSpec
+from friwalk_mj.walker_spec import PACKAGED_MODEL, WalkerSpec, absolute_model
 
 PLANTS: tuple[str, ...] = ("mujoco", "unicycle")
 ESTIMATORS: tuple[str, ...] = ESTIMATOR_KINDS
@@ -162,13 +163,13 @@ class PathSpec:
             raise ScenarioError(
                 f"path.start and path.heading place a path given by pieces (got start={start!r}, "
                 f"heading={self.heading!r}); a path given by waypoints starts at its first "
-                "waypoint along its first leg (to give pieces instead, set path.pieces first)"
+                "waypoint along its first leg (to give pieces instead, set path.pieces too)"
             )
         if pieces and self.corner_radius != default["corner_radius"]:
             raise ScenarioError(
                 f"path.corner_radius (got {self.corner_radius!r}) rounds the corners of a path "
                 "given by waypoints; a path given by pieces sets each arc's radius in its pieces "
-                "(to give waypoints instead, set path.waypoints first)"
+                "(to give waypoints instead, set path.waypoints too)"
             )
         try:
             self.build()
@@ -328,3 +329,32 @@ class Scenario:
 def to_dict(scenario: Scenario) -> dict[str, Any]:
     """The scenario as plain data (nested dicts), ready for JSON."""
     return dataclasses.asdict(scenario)
+
+
+FILE_KEYS: tuple[str, ...] = ("controller", "person.kind", "walker.model")
+"""The keys whose value may name a file of one's own: a controller's or a person's module
+(``path/to/file.py:factory``) and a walker's MJCF. A scenario keeps such a path absolute; a
+relative one is taken from the current folder, or from a scenario file's own folder."""
+
+
+def absolute_file(key: str, value: str, folder: str | os.PathLike[str] | None = None) -> str:
+    """The value of the :data:`FILE_KEYS` key ``key`` with a relative file path in it taken
+    from ``folder`` (the current folder when None); a name that is not a file's as it is."""
+    return absolute_model(value, folder) if key == "walker.model" else absolute(value, folder)
+
+
+def own_file(key: str, value: str) -> str | None:
+    """The file the :data:`FILE_KEYS` key ``key``'s ``value`` names, or None (a built-in
+    piece, an importable module, the packaged walker)."""
+    if key == "walker.model":
+        return None if value == PACKAGED_MODEL else value
+    target, sep, _ = value.rpartition(":")
+    return target if sep and target.endswith(".py") else None
+
+
+def file_value(scenario: Scenario, key: str) -> str:
+    """The scenario's value of the dotted :data:`FILE_KEYS` key ``key``."""
+    value: Any = scenario
+    for part in key.split("."):
+        value = getattr(value, part)
+    return str(value)

@@ -428,3 +428,34 @@ def test_show_writes_out_the_person_a_seed_draws(
     assert _metrics(a) == _metrics(b)
     assert main(["show", "paper-cooperative", "--sampled-person"]) == 2
     assert "not drawn from a population" in capsys.readouterr().err
+
+
+def test_every_file_key_of_a_file_is_taken_from_its_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A person's file too (person.kind), not only the controller's and the walker's."""
+    sub = tmp_path / "lab"
+    sub.mkdir()
+    file = _write(
+        sub,
+        'base = "paper-cooperative"\ncontroller = "ctrl.py:make"\n'
+        '[person]\nkind = "people/mine.py:make"\n',
+    )
+    monkeypatch.chdir(tmp_path)
+    scenario = scenarios.load(file)
+    assert scenario.controller == f"{sub / 'ctrl.py'}:make"
+    assert scenario.person.kind == f"{sub / 'people' / 'mine.py'}:make"
+
+
+def test_a_run_folder_from_before_the_path_forms_were_kept_apart_loads(tmp_path: Path) -> None:
+    """An earlier version kept a base's corner_radius beside pieces (and a start beside
+    waypoints) in scenario.json: that run still loads, as the same scenario."""
+    base = scenarios.get("paper-cooperative")
+    pieces = scenarios.with_overrides(base, ['path.pieces=[{"length": 3}]', "duration=0.1"])
+    out = tmp_path / "run"
+    assert main(["run", str(_write(tmp_path, scenarios.to_toml(pieces), "p.toml")), "--plant",
+                 "unicycle", "--no-record", "--out", str(out)]) == 0  # fmt: skip
+    stored = json.loads((out / "scenario.json").read_text())
+    stored["scenario"]["path"]["corner_radius"] = 1.5  # as the earlier version wrote it
+    (out / "scenario.json").write_text(json.dumps(stored))
+    assert scenarios.load(out).path == scenarios.load(tmp_path / "p.toml").path

@@ -691,3 +691,31 @@ def test_a_sweep_resumed_after_its_controller_file_was_edited_is_refused(tmp_pat
     ):
         run_sweep(spec, out, progress=False)
     assert run_sweep(spec, out, progress=False, overwrite=True).ran == 2
+
+
+def test_a_relative_file_in_set_or_grid_is_the_same_file_for_every_worker(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A run's overrides carry the file's absolute path: a worker started in another folder
+    (a Dask worker, say) runs the file the sweep hashed, not one of its own folder."""
+    (tmp_path / "sub").mkdir()
+    controller = tmp_path / "sub" / "ctrl.py"
+    controller.write_text("def make(context):\n    return None\n")
+    monkeypatch.chdir(tmp_path)
+    runs = expand(_spec(grid=(("controller", ("sub/ctrl.py:make", "paper")),), seeds=1))
+    assert f"controller={controller}:make" in runs[0].overrides
+    monkeypatch.chdir(tmp_path / "sub")
+    assert sweep_spec.resolve(runs[0]).controller == f"{controller}:make"
+    assert sweep_spec.own_files(runs) == {
+        str(controller): sweep_spec._content_hash(str(controller))
+    }
+
+
+def test_a_folder_of_an_earlier_version_is_said_to_be_one(tmp_path: Path) -> None:
+    spec = _spec(seeds=1, jitter=(), grid=())
+    assert run_sweep(spec, tmp_path, progress=False).ran == 1
+    manifest = json.loads((tmp_path / "sweep.json").read_text())
+    del manifest["definition"]["own_files"]  # as a sweep of an earlier version stored it
+    (tmp_path / "sweep.json").write_text(json.dumps(manifest))
+    with pytest.raises(sweep.SweepError, match=r"written by an earlier version .*no own_files"):
+        run_sweep(spec, tmp_path, progress=False)

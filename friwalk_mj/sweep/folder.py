@@ -143,6 +143,9 @@ def claim(
 def _difference(stored: Any, wanted: dict[str, Any]) -> str:
     if not isinstance(stored, dict):
         return "its definition is not stored (written by an earlier version)"
+    new = [key for key in wanted if key not in stored]
+    if new:
+        return f"it was written by an earlier version (its definition has no {', '.join(new)})"
     keys = [key for key in wanted if stored.get(key) != wanted[key]]
     keys += [key for key in stored if key not in wanted]
     named = [_entries(key, stored.get(key), wanted.get(key)) for key in keys]

@@ -17,7 +17,7 @@ import numpy as np
 
 from friwalk_mj import scenarios
 from friwalk_mj.scenarios import Scenario, ScenarioError, to_dict, with_overrides
-from friwalk_mj.walker_spec import PACKAGED_MODEL
+from friwalk_mj.scenarios.scenario import FILE_KEYS, absolute_file, file_value, own_file
 
 # spawn_key of the jitter stream under a run's seed (a run spawns (0,), (1,) and (2,)).
 JITTER_STREAM = 0x4A17
@@ -205,6 +205,16 @@ def definition(spec: SweepSpec, runs: Sequence[RunSpec]) -> dict[str, Any]:
     }
 
 
+def _absolute(assignments: Sequence[str]) -> list[str]:
+    """``KEY=VALUE`` assignments with the file paths of :data:`FILE_KEYS` made absolute."""
+    out = []
+    for text in assignments:
+        key, _, value = text.partition("=")
+        name = key.strip()
+        out.append(f"{name}={absolute_file(name, value.strip())}" if name in FILE_KEYS else text)
+    return out
+
+
 def own_files(runs: Sequence[RunSpec]) -> dict[str, str]:
     """The files of one's own pieces that ``runs`` run (a controller's or a person's module
     file, a walker's MJCF), each with a hash of its content (``missing`` when it cannot be
@@ -215,12 +225,10 @@ def own_files(runs: Sequence[RunSpec]) -> dict[str, str]:
         if run.seed_index:
             continue  # the seeds of a point run the same pieces
         scenario = resolve(run)
-        for piece in (scenario.controller, scenario.person.kind):
-            target, sep, _ = piece.rpartition(":")
-            if sep and target.endswith(".py"):
-                named.add(target)
-        if scenario.walker.model != PACKAGED_MODEL:
-            named.add(scenario.walker.model)
+        for key in FILE_KEYS:
+            file = own_file(key, file_value(scenario, key))
+            if file is not None:
+                named.add(file)
     return {path: _content_hash(path) for path in sorted(named)}
 
 
@@ -291,7 +299,8 @@ def expand(spec: SweepSpec) -> list[RunSpec]:
         _check_path(at_point, where)
         for seed_index in range(spec.seeds):
             seed = run_seed(at_point.seed, seed_index)
-            overrides = [*spec.overrides, *assignments, f"seed={seed}"]
+            # A file's path as it is here, not as a worker in another folder would read it.
+            overrides = [*_absolute(spec.overrides), *_absolute(assignments), f"seed={seed}"]
             drawn: list[tuple[str, float]] = []
             if spec.jitter:
                 seeded = with_overrides(at_point, [f"seed={seed}"])
