@@ -129,6 +129,21 @@ def test_a_learned_policy_runs_as_a_controller_as_it_ran_in_the_environment(
         simulate(dataclasses.replace(scenario, controller_params={}))
 
 
+def test_an_episode_family_draws_a_person_of_ones_own_too() -> None:
+    mine = f"{Path(__file__).resolve().parents[1] / 'examples' / 'my_person.py'}:make"
+    family = EpisodeFamily(kinds=(mine, "cooperative"))
+    base = scenarios.with_overrides(
+        scenarios.get("paper-cooperative"), [*IDEAL, "person.params.lookahead=1.5"]
+    )  # one --set for both: the cooperative person leaves person.params
+    env = BrakeGuidanceEnv(base, episodes=family)
+    kinds = set()
+    for seed in range(6):
+        env.reset(seed=seed)
+        env.step(np.zeros(2))
+        kinds.add(env.loop.person.__class__.__name__)
+    assert kinds == {"OwnPerson", "Person"}
+
+
 def test_episodes_vary_with_the_seed_and_stay_valid() -> None:
     family = EpisodeFamily(kinds=("cooperative", "drifting"))
     base = scenarios.get("paper-cooperative")
@@ -173,6 +188,16 @@ def test_observation_entries_are_clipped_into_their_bounds_and_nan_is_zero() -> 
     assert vector[INDEX["l"]] == 0.0 and vector[INDEX["x"]] == 1e5
     assert vector[INDEX["wheel_speed_left"]] == -100.0 and vector[INDEX["previous_right"]] == 1.0
     assert env.observation_space.contains(vector)
+
+
+def test_a_walker_beyond_the_paths_start_is_out_of_the_tunnel_by_its_distance() -> None:
+    """4 m before a straight path's start the walker is 4 m off it (the metrics' distance),
+    beyond a 2 m tunnel at once; it had read abs(l) = 0 and walked the 4 m inside it."""
+    before = [*IDEAL, "path.waypoints=[[0,0],[10,0]]", "initial_pose=[-4,0,0]", "duration=6"]
+    env = BrakeGuidanceEnv("paper-cooperative", overrides=before, episodes=None)
+    env.reset()
+    _, _, terminated, _, info = env.step(np.zeros(2))
+    assert terminated and info["left_tunnel"]
 
 
 def test_termination_truncation_and_reward_terms(monkeypatch: pytest.MonkeyPatch) -> None:

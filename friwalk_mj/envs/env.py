@@ -58,7 +58,8 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         overrides: ``KEY=VALUE`` changes applied to it (as ``friwalk run --set``).
         episodes: the family episodes are drawn from, None for the scenario exactly.
         reward: the reward's weights.
-        tunnel: the lateral distance beyond which the episode ends [m], in (0, 10].
+        tunnel: the distance from the path beyond which the episode ends [m], in (0, 10]
+            (the metrics' distance: abs(l) along the path, to the end point beyond an end).
         render_mode: None or ``"rgb_array"`` (the MuJoCo plant only).
         recording_dir: a folder where each episode writes its Rerun recording
             (``episode-NNNNN.rrd``, ``friwalk_mj.recording``), or None.
@@ -206,7 +207,7 @@ class BrakeGuidanceEnv(gym.Env[np.ndarray, np.ndarray]):
         assert record is not None  # act() made it before anything could fail
         commanded = (record.commanded_left, record.commanded_right)
         completed = run.completion_time is not None
-        left_tunnel = abs(record.l) > self.tunnel
+        left_tunnel = math.hypot(record.p, record.l) > self.tunnel  # the metrics' distance
         terminated = completed or left_tunnel or failure is not None
         if failure is None:
             try:

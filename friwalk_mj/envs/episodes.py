@@ -27,6 +27,7 @@ import numpy as np
 
 from friwalk_mj.controllers.validation import InvalidParameter, in_range
 from friwalk_mj.people.params import PERSON_KINDS
+from friwalk_mj.plugins import absolute, is_factory_name
 from friwalk_mj.scenarios.scenario import PathSpec, Scenario
 
 SEED_HIGH = 2**63
@@ -44,7 +45,8 @@ class EpisodeFamily:
         start_offset: largest sideways start offset from the path's start [m].
         start_heading: largest start heading error [rad].
         speed: (slowest, fastest) desired speed of the person [m/s].
-        kinds: the person kinds drawn from (uniform); empty keeps the base scenario's.
+        kinds: the person kinds drawn from (uniform), built-in or one's own
+            (``path/to/file.py:factory``); empty keeps the base scenario's.
     """
 
     legs: tuple[int, int] = (2, 3)
@@ -76,11 +78,14 @@ class EpisodeFamily:
                 f"episodes.kinds must be a sequence of person kinds, got the string "
                 f"{self.kinds!r}: give ({self.kinds!r},)"
             )
-        unknown = [k for k in self.kinds if k not in PERSON_KINDS]
+        unknown = [k for k in self.kinds if k not in PERSON_KINDS and not is_factory_name(k)]
         if unknown:
             raise InvalidParameter(
-                f"episodes.kinds has {unknown}; person kinds are {', '.join(PERSON_KINDS)}"
+                f"episodes.kinds has {unknown}; person kinds are {', '.join(PERSON_KINDS)}, or a "
+                "person of your own as package.module:factory or path/to/file.py:factory"
             )
+        # A person file as an absolute path: the episodes are the same wherever they are drawn.
+        object.__setattr__(self, "kinds", tuple(absolute(k) for k in self.kinds))
 
     def draw(self, base: Scenario, rng: np.random.Generator) -> Scenario:
         """One episode's scenario from ``base``, drawn with ``rng`` (module docstring)."""

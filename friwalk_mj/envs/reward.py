@@ -3,7 +3,7 @@
 Per step k (one control period dt), from the tick's record (the plant's truth at the tick's
 start and the brake levels the on-board computer commanded after its safety monitor):
 
-    comfort_k = -w_comfort (V_k / T_d) dt,          V_k = (l_k^2 + theta~_k^2) / 2
+    comfort_k = -w_comfort (V_k / T_d) dt,          V_k = (p_k^2 + l_k^2 + theta~_k^2) / 2
     brake_k   = -w_brake ((lambda_l^2 + lambda_r^2) / 2) dt
     change_k  = -w_change (|lambda_l - lambda_l,prev| + |lambda_r - lambda_r,prev|) / 2
     exit_k    = -w_comfort (V_edge / T_d) t_left     on the step that leaves the tunnel or fails,
@@ -15,7 +15,8 @@ theta~ = 0); the brake terms are the comfort costs the walker literature weighs 
 tracking: how hard the brakes work (squared level, the dissipated power's shape for a viscous
 brake) and how much they change (the jerk a person feels in the handles). Leaving the tunnel
 costs what staying on its edge until the duration would, so that no policy gains by ending an
-episode early.
+episode early. p_k is 0 along the path; beyond one of its ends it is how far beyond, so that V
+and the tunnel measure the distance to the end point there, as the metrics do.
 """
 
 from __future__ import annotations

@@ -110,7 +110,9 @@ class PersonParams:
             per seed (``older-adults``, ``rollator-users``: ``friwalk_mj.people.population``);
             the draw replaces the fields the population samples.
         params: a person of your own's parameters (names to numbers, text or booleans), which
-            its factory gets in its context; none for a built-in kind.
+            its factory gets in its context; a built-in kind reads the fields above and leaves
+            them (as the built-in controllers leave ``controller_params``), so one ``--set``
+            serves a sweep or an episode family over both.
     """
 
     kind: str = "cooperative"
@@ -146,12 +148,6 @@ class PersonParams:
         # A person file as an absolute path: the run is the same wherever it is run again.
         object.__setattr__(self, "kind", absolute(self.kind))
         object.__setattr__(self, "params", free_params("person", "params", self.params))
-        if self.params and not self.is_own:
-            raise InvalidParameter(
-                f"person.params are a person of your own's (person.kind = "
-                f"'path/to/file.py:factory'); the {self.kind} person takes the fields of "
-                f"person, got {sorted(self.params)}"
-            )
         if self.is_own and self.population != "none":
             raise InvalidParameter(
                 f"person.population draws the built-in people's fields; a person of your own "
