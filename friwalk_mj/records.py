@@ -135,8 +135,9 @@ class TickRecord(NamedTuple):
     caster_swivel_right: float = 0.0
     """Right front caster's swivel angle [rad] (truth; always 0 in the ideal plant)."""
     rear_load_left: float = math.nan
-    """The floor's normal force on the left rear wheel [N] (truth, from the last physics step;
-    0 while the wheel is off the floor; NaN in the ideal plant, which has no contacts)."""
+    """The floor's normal force on the left rear wheel [N] (truth, from the last physics step:
+    the wheel's touch sensor, the sum of its contacts' normal forces; 0 while the wheel is off
+    the floor; NaN in the ideal plant, which has no contacts)."""
     rear_load_right: float = math.nan
     """The floor's normal force on the right rear wheel [N] (truth; NaN in the ideal plant)."""
 

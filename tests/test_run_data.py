@@ -149,10 +149,13 @@ def test_times_in_metrics_json_are_rounded_to_the_tick(tmp_path: Path) -> None:
 
 def test_every_column_is_in_the_reference_with_its_unit() -> None:
     text = (DOCS / "columns.md").read_text()
-    rows = dict(re.findall(r"^\| `([A-Za-z_]+)` \| ([^|]+) \|", text, re.MULTILINE))
+    found = re.findall(r"^\| `([A-Za-z_]+)` \| ([^|]+) \| (.*) \|$", text, re.MULTILINE)
+    rows = {key: (unit, meaning) for key, unit, meaning in found}
     for key, doc in column_docs().items():
         assert key in rows, f"docs/columns.md lacks {key}"
-        assert rows[key].strip() == column_unit(doc), key
+        assert rows[key][0].strip() == column_unit(doc), key
+        meaning = " ".join(doc.split()).replace("``", "`").replace("|", "\\|")
+        assert rows[key][1] == meaning, key  # the docstring's text, as markdown
     assert set(column_docs()) == set(SERIES_KEYS)
 
 

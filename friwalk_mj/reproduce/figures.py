@@ -68,7 +68,9 @@ def paper_figures(
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     for ax, (name, T_d) in zip(axes, ((loose, 0.5), (tight, 0.02)), strict=True):
         s = guided[name].series
-        ax.semilogy(s["t"], np.maximum(s["V"], 1e-6), lw=0.9, label="V = (l^2 + theta~^2)/2")
+        ax.semilogy(
+            s["t"], np.maximum(s["V"], 1e-6), lw=0.9, label="V = (l^2 + theta~^2)/2 on the path"
+        )
         ax.axhline(T_d, color="red", ls="--", lw=1, label=f"T_d = {T_d}")
         ax.set_ylabel("V")
         ax.grid(alpha=0.3, which="both")
