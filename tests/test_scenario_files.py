@@ -402,7 +402,7 @@ def test_sweep_and_league_take_a_scenario_file(
     # --overwrite), and its runs get other ids, none is skipped as done.
     file.write_text(file.read_text().replace("duration = 2", "duration = 1"))
     assert main([*args, "--no-progress", "--out", str(tmp_path / "sweep")]) == 2
-    assert "its base_scenario differs" in capsys.readouterr().err
+    assert "its base_scenario (duration) differs" in capsys.readouterr().err  # which field
     assert main([*args, "--no-progress", "--out", str(tmp_path / "sweep"), "--overwrite"]) == 0
     assert "(0 already done" in capsys.readouterr().out
     again = (tmp_path / "sweep" / "results.csv").read_text().splitlines()
