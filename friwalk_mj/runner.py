@@ -229,13 +229,13 @@ class RunFiles:
         a failed one's traceback too (the failing line of a user's controller, say)."""
         if self.out is not None:
             cause = aborted.cause
-            failed = {"traceback": "".join(traceback.format_exception(cause))}
+            failed = aborted.status == "failed"
             write_json(
                 self.out / "metrics.json",
                 {
                     "status": aborted.status,
                     "error": f"{type(cause).__name__}: {cause}",
-                    **(failed if aborted.status == "failed" else {}),
+                    **({"traceback": "".join(traceback.format_exception(cause))} if failed else {}),
                     **aborted.result.metrics,
                 },
             )

@@ -51,7 +51,9 @@ from typing import Any
 from friwalk_mj.scenarios.overrides import build, with_values
 from friwalk_mj.scenarios.scenario import (
     FILE_KEYS,
+    FORM_FIELDS,
     NAME_PATTERN,
+    PATH_FORMS,
     PathSpec,
     Scenario,
     ScenarioError,
@@ -203,13 +205,11 @@ def _one_path_form(scenario: dict[str, Any]) -> dict[str, Any]:
     not use: a version before they were refused kept a base's (a ``corner_radius`` beside
     pieces, a ``start`` beside waypoints), and that run is still the same run."""
     path = scenario.get("path")
-    if not isinstance(path, dict):
+    forms = [form for form in PATH_FORMS if isinstance(path, dict) and path.get(form)]
+    if not forms or not isinstance(path, dict):
         return scenario
-    unused = ("start", "heading") if path.get("waypoints") else ("corner_radius",)
-    if not (path.get("waypoints") or path.get("pieces")):
-        return scenario
-    kept = {key: value for key, value in path.items() if key not in unused}
-    return {**scenario, "path": kept}
+    unused = FORM_FIELDS[PATH_FORMS[forms[0]]]
+    return {**scenario, "path": {key: value for key, value in path.items() if key not in unused}}
 
 
 def read_run(path: str | os.PathLike[str]) -> Scenario:

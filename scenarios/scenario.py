@@ -158,7 +158,7 @@ class PathSpec:
                 "path needs either waypoints (with corner_radius) or pieces (with start and "
                 "heading), not " + ("both" if points else "neither")
             )
-        default = _path_defaults()
+        default = _PATH_DEFAULTS
         if points and (tuple(start) != default["start"] or self.heading != default["heading"]):
             raise ScenarioError(
                 f"path.start and path.heading place a path given by pieces (got start={start!r}, "
@@ -195,20 +195,22 @@ class PathSpec:
     def replace(self, **changes: Any) -> PathSpec:
         """A copy with ``changes``; giving waypoints clears pieces and giving pieces clears
         waypoints, so a path can be switched from one form to the other in one step."""
-        default = _path_defaults()
-        if changes.get("pieces") and "waypoints" not in changes:
-            changes["waypoints"] = ()
-            changes.setdefault("corner_radius", default["corner_radius"])
-        if changes.get("waypoints") and "pieces" not in changes:
-            changes["pieces"] = ()
-            changes.setdefault("start", default["start"])
-            changes.setdefault("heading", default["heading"])
+        for form, other in PATH_FORMS.items():
+            if changes.get(form) and other not in changes:
+                changes[other] = ()
+                for name in FORM_FIELDS[other]:
+                    changes.setdefault(name, _PATH_DEFAULTS[name])
         return dataclasses.replace(self, **changes)
 
 
-def _path_defaults() -> dict[str, Any]:
-    """The defaults of :class:`PathSpec`'s fields: those of the form a path does not use."""
-    return {f.name: f.default for f in dataclasses.fields(PathSpec)}
+PATH_FORMS: dict[str, str] = {"waypoints": "pieces", "pieces": "waypoints"}
+"""Each form of a :class:`PathSpec` and the other one."""
+FORM_FIELDS: dict[str, tuple[str, ...]] = {
+    "waypoints": ("corner_radius",),
+    "pieces": ("start", "heading"),
+}
+"""Each form's fields besides its list: a path of the other form leaves them at their defaults."""
+_PATH_DEFAULTS: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(PathSpec)}
 
 
 _GROUPS: dict[str, type] = {

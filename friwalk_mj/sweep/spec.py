@@ -17,6 +17,7 @@ import numpy as np
 
 from friwalk_mj import scenarios
 from friwalk_mj.scenarios import Scenario, ScenarioError, to_dict, with_overrides
+from friwalk_mj.scenarios.overrides import parse_assignment
 from friwalk_mj.scenarios.scenario import FILE_KEYS, absolute_file, file_value, own_file
 
 # spawn_key of the jitter stream under a run's seed (a run spawns (0,), (1,) and (2,)).
@@ -209,9 +210,8 @@ def _absolute(assignments: Sequence[str]) -> list[str]:
     """``KEY=VALUE`` assignments with the file paths of :data:`FILE_KEYS` made absolute."""
     out = []
     for text in assignments:
-        key, _, value = text.partition("=")
-        name = key.strip()
-        out.append(f"{name}={absolute_file(name, value.strip())}" if name in FILE_KEYS else text)
+        key, value = parse_assignment(text)
+        out.append(f"{key}={absolute_file(key, value)}" if key in FILE_KEYS else text)
     return out
 
 
